@@ -1,0 +1,35 @@
+"""Thrust allocation: (surge force f, yaw moment T) to port and starboard propeller forces.
+
+Inverts f = f_p + f_s, T = (f_p - f_s) B/2 (NED) with yaw priority: the differential part
+D = 2T/B is clipped to what the pair can give (|D| <= F + R), then the common part is fitted
+into what remains, so each propeller stays within [-R, F] (R: reverse limit, F: forward limit).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Allocation:
+    port_n: float
+    starboard_n: float
+    saturated: bool
+
+
+def allocate(f: float, T: float, separation_m: float, max_forward_n: float,
+             max_reverse_n: float, max_surge_n: float = math.inf,
+             max_moment_nm: float = math.inf) -> Allocation:
+    """Propeller forces for (f, T) with yaw priority, per-propeller and optional wrench limits."""
+    f_req, T_req = f, T
+    f = min(max(f, -max_surge_n), max_surge_n)
+    T = min(max(T, -max_moment_nm), max_moment_nm)
+    span = max_forward_n + max_reverse_n
+    diff = 2.0 * T / separation_m
+    diff_c = min(max(diff, -span), span)
+    half = abs(diff_c) / 2.0
+    lo, hi = -max_reverse_n + half, max_forward_n - half
+    common = min(max(f / 2.0, lo), hi)
+    saturated = diff_c != 2.0 * T_req / separation_m or common != f_req / 2.0
+    return Allocation(common + diff_c / 2.0, common - diff_c / 2.0, saturated)

@@ -1,0 +1,153 @@
+r"""Sliding-mode tracking of the planner's desired velocity (paper Section 3, Eqs. 27-35).
+
+The paper leaves f_x, k_x, f_y, k_y to its ref. [7]; the full derivation used here follows.
+
+Desired body velocities come from the desired global velocity F(p, t) and the measured heading:
+    v_xd = F . e_x,  v_yd = F . e_y,  e_x = (cos th, sin th),  e_y = (-sin th, cos th)
+and since de_x/dt = w e_y, de_y/dt = -w e_x, along the actual motion:
+    v_xd' = w v_yd + F' . e_x
+    v_yd' = -w v_xd + F' . e_y
+    v_yd'' = -w' v_xd - w v_xd' + F'' . e_y - w F' . e_x
+where F', F'' are derivatives of the field along the motion (planner.derivatives).
+
+Surge (Eqs. 28-31), S1 = vx~ + lam1 int vx~; with m11 vx' = f + m22 vy w - d1 g1(vx):
+    f  = f_x - k_x sat(S1/phi1)
+    f_x = m11 (v_xd' - lam1 vx~) - m22 vy w + d1 g1(vx)
+    k_x = delta (|m11 (v_xd' - lam1 vx~)| + |m22 vy w| + d1 |vx|^a1) + (1 + delta) m11 eta1
+so that S1 S1' <= -eta1 |S1| under a relative parameter error delta.
+
+Lateral (Eqs. 32-35), the second-order surface (NOTES.md item 2)
+    S2 = vy~' + 2 lam2 vy~ + lam2^2 int vy~,   vy~' = vy' - v_yd'
+with vy' from the model (it carries no input: the vessel is underactuated). Its derivative
+    S2' = vy'' - v_yd'' + 2 lam2 vy~' + lam2^2 vy~
+contains T twice: in vy'' through w' (-m11 vx w'/m22) and in v_yd'' through w' (-w' v_xd).
+Writing S2' = A + b T,
+    b = (v_xd - (m11/m22) vx) / m33
+(the trap: the naive coefficient -m11 vx/(m22 m33) has the opposite sign when v_xd ~ vx), and
+    A = [-m11 (vx' w + vx w0') - d2 g2'(vy) vy'] / m22 + w0' v_xd + w v_xd' - F''.e_y
+        + w F'.e_x + 2 lam2 vy~' + lam2^2 vy~,
+    w0' = (-(m22 - m11) vx vy - d3 g3(w)) / m33     (w' without T),
+with vx' evaluated from the model at the surge force f just computed. Then
+    T = (-A - K sat(S2/phi2)) / b,   K = (1 + delta) (eta2 + delta |A|_model)
+where |A|_model sums the magnitudes of A's model terms. b is regularised to |b| >= b_min
+(sign kept): it vanishes where v_xd = (m11/m22) vx.
+
+Practical guards (NOTES.md): when the desired velocity is more than `guard_enter_rad` off the bow
+the sliding surfaces would be met driving astern, so a PD heading law turns the boat first
+(integrators frozen) until it is within `guard_exit_rad`; integrators are also frozen while the
+propellers saturate (anti-windup).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from .model import ModelParams, body_accelerations, dspow, spow, wrap_angle
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    lambda1: float = 2.0
+    lambda2: float = 2.0
+    eta1: float = 1.0
+    eta2: float = 1.0
+    boundary1: float = 0.1
+    boundary2: float = 0.1
+    uncertainty: float = 0.1
+    b_min: float = 0.5
+    guard_enter_rad: float = math.radians(100.0)
+    guard_exit_rad: float = math.radians(45.0)
+    guard_min_speed_mps: float = 0.05
+    guard_kp: float = 0.05            # N m per rad of heading error
+    guard_kd: float = 0.02            # N m per rad/s
+
+
+@dataclass
+class ControlOutput:
+    f: float
+    T: float
+    s1: float
+    s2: float
+    mode: str                         # "smc" | "guard"
+
+
+def sat(x: float) -> float:
+    return x if -1.0 <= x <= 1.0 else math.copysign(1.0, x)
+
+
+class SlidingModeController:
+    def __init__(self, model: ModelParams, config: ControllerConfig):
+        self.p = model
+        self.c = config
+        self.int_vx = 0.0
+        self.int_vy = 0.0
+        self.guard = False
+
+    def surge(self, yaw: float, vx: float, vy: float, w: float, F, dF) -> tuple[float, float]:
+        """(f, S1) of Eqs. 28-31."""
+        p, c = self.p, self.c
+        ex, ey = (math.cos(yaw), math.sin(yaw)), (-math.sin(yaw), math.cos(yaw))
+        vxd = F[0] * ex[0] + F[1] * ex[1]
+        vyd = F[0] * ey[0] + F[1] * ey[1]
+        dvxd = w * vyd + dF[0] * ex[0] + dF[1] * ex[1]
+        evx = vx - vxd
+        s1 = evx + c.lambda1 * self.int_vx
+        nominal = p.m11 * (dvxd - c.lambda1 * evx)
+        fx = nominal - p.m22 * vy * w + p.d1 * spow(vx, p.alpha1)
+        kx = c.uncertainty * (abs(nominal) + abs(p.m22 * vy * w) + p.d1 * abs(vx) ** p.alpha1) \
+            + (1.0 + c.uncertainty) * p.m11 * c.eta1
+        return fx - kx * sat(s1 / c.boundary1), s1
+
+    def lateral(self, yaw: float, vx: float, vy: float, w: float, f: float, F, dF, ddF):
+        """(T, S2) of Eqs. 32-35, given the surge force f already chosen."""
+        p, c = self.p, self.c
+        ex, ey = (math.cos(yaw), math.sin(yaw)), (-math.sin(yaw), math.cos(yaw))
+        vxd = F[0] * ex[0] + F[1] * ex[1]
+        vyd = F[0] * ey[0] + F[1] * ey[1]
+        dF_ex = dF[0] * ex[0] + dF[1] * ex[1]
+        dF_ey = dF[0] * ey[0] + dF[1] * ey[1]
+        ddF_ey = ddF[0] * ey[0] + ddF[1] * ey[1]
+        dvxd = w * vyd + dF_ex
+        dvyd = -w * vxd + dF_ey
+        dvx, dvy, dw0 = body_accelerations(p, vx, vy, w, f, 0.0)
+        evy = vy - vyd
+        devy = dvy - dvyd
+        s2 = devy + 2.0 * c.lambda2 * evy + c.lambda2 ** 2 * self.int_vy
+        g2p = dspow(vy, p.alpha2)
+        vy_dd_free = (-p.m11 * (dvx * w + vx * dw0) - p.d2 * g2p * dvy) / p.m22
+        vyd_dd_free = -dw0 * vxd - w * dvxd + ddF_ey - w * dF_ex
+        A = vy_dd_free - vyd_dd_free + 2.0 * c.lambda2 * devy + c.lambda2 ** 2 * evy
+        A_model = (abs(p.m11 * dvx * w) + abs(p.m11 * vx * dw0) + abs(p.d2 * g2p * dvy)) / p.m22 \
+            + abs(dw0 * vxd)
+        b = (vxd - p.m11 / p.m22 * vx) / p.m33
+        if abs(b) < c.b_min:
+            b = math.copysign(c.b_min, b) if b != 0.0 else c.b_min
+        K = (1.0 + c.uncertainty) * (c.eta2 + c.uncertainty * A_model)
+        return (-A - K * sat(s2 / c.boundary2)) / b, s2
+
+    def compute(self, yaw, vx, vy, w, F, dF, ddF_of_f) -> ControlOutput:
+        """One control step. `ddF_of_f(f)` returns F'' for the body acceleration f implies."""
+        c = self.c
+        speed = math.hypot(F[0], F[1])
+        off = abs(wrap_angle(math.atan2(F[1], F[0]) - yaw)) if speed > 0 else 0.0
+        if speed < c.guard_min_speed_mps:
+            self.guard = False
+        elif self.guard and off < c.guard_exit_rad:
+            self.guard = False
+        elif not self.guard and off > c.guard_enter_rad:
+            self.guard = True
+        if self.guard:
+            err = wrap_angle(math.atan2(F[1], F[0]) - yaw)
+            return ControlOutput(0.0, c.guard_kp * err - c.guard_kd * w, 0.0, 0.0, "guard")
+        f, s1 = self.surge(yaw, vx, vy, w, F, dF)
+        T, s2 = self.lateral(yaw, vx, vy, w, f, F, dF, ddF_of_f(f))
+        return ControlOutput(f, T, s1, s2, "smc")
+
+    def integrate(self, dt: float, yaw, vx, vy, F, saturated: bool):
+        """Advance the surface integrals, frozen while saturated or in the guard."""
+        if saturated or self.guard or dt <= 0.0:
+            return
+        c, s = math.cos(yaw), math.sin(yaw)
+        self.int_vx += dt * (vx - (F[0] * c + F[1] * s))
+        self.int_vy += dt * (vy - (-F[0] * s + F[1] * c))

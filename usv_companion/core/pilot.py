@@ -1,0 +1,105 @@
+"""`Pilot`: estimator, planner, sliding-mode controller and allocation in one deterministic step.
+
+    command, status = pilot.step(t, pose, target, obstacles)
+
+`t` is vehicle time (s, strictly increasing), `pose` the measured pose, `target` the target's
+position and velocity, `obstacles` the ellipses known at t (uninflated). No I/O, no clock.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Optional, Sequence
+
+from .allocation import allocate
+from .controller import ControllerConfig, SlidingModeController
+from .estimator import EstimatorConfig, StateEstimator
+from .model import body_accelerations, forces_to_wrench
+from .planner import Planner, PlannerConfig
+from .types import EllipseObstacle, Pose, Status, TargetState, ThrustCommand
+from .vessel import Vessel
+
+
+@dataclass(frozen=True)
+class PilotConfig:
+    vessel: Vessel = field(default_factory=Vessel)
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+
+
+class Pilot:
+    def __init__(self, config: PilotConfig):
+        self.config = config
+        v = config.vessel
+        self.estimator = StateEstimator(v.model, config.estimator)
+        self.planner = Planner(config.planner)
+        self.controller = SlidingModeController(v.model, config.controller)
+        self._t: Optional[float] = None
+        self._applied = (0.0, 0.0)     # (f, T) of the last command actually allocated
+        self._saturated = False
+        self._last: Optional[tuple[ThrustCommand, Status]] = None
+
+    def step(self, t: float, pose: Pose, target: Optional[TargetState],
+             obstacles: Sequence[EllipseObstacle] = ()) -> tuple[ThrustCommand, Status]:
+        _require_finite("t", t)
+        _require_finite("pose", pose.north, pose.east, pose.yaw)
+        if self._t is not None and t <= self._t:
+            if self._last is not None and t == self._t:
+                return self._last
+            raise ValueError(f"time went backwards: {t} after {self._t}")
+        dt = 0.0 if self._t is None else t - self._t
+        self._t = t
+        est = self.estimator.update(t, pose, *self._applied)
+        n, e, yaw, vx, vy, w, cn, ce = est
+        if target is None:
+            return self._idle(t, est)
+        _require_finite("target", target.north, target.east, target.vn, target.ve)
+        c, s = math.cos(yaw), math.sin(yaw)
+        vel = (vx * c - vy * s + cn, vx * s + vy * c + ce)
+
+        switched = self.planner.update(t, n, e, vel, target, obstacles)
+        F, dF, _ = self.planner.derivatives(n, e, t, vel, (0.0, 0.0))
+        Fw = (F[0] - cn, F[1] - ce)                # desired velocity through the water
+        self.controller.integrate(dt, yaw, vx, vy, Fw, self._saturated)
+
+        def ddF_of_f(f: float):
+            ax, ay, _ = body_accelerations(self.config.vessel.model, vx, vy, w, f, 0.0)
+            acc = (ax * c - ay * s - w * (vx * s + vy * c), ax * s + ay * c + w * (vx * c - vy * s))
+            return self.planner.derivatives(n, e, t, vel, acc)[2]
+
+        out = self.controller.compute(yaw, vx, vy, w, Fw, dF, ddF_of_f)
+        vessel = self.config.vessel
+        if not (math.isfinite(out.f) and math.isfinite(out.T)):
+            raise ArithmeticError(f"controller produced a non-finite wrench at t={t}")
+        alloc = allocate(out.f, out.T, vessel.separation_m, vessel.max_forward_n, vessel.max_reverse_n,
+                         vessel.max_surge_force_n, vessel.max_yaw_moment_nm)
+        self._saturated = alloc.saturated
+        self._applied = forces_to_wrench(alloc.port_n, alloc.starboard_n, vessel.separation_m)
+        cmd = ThrustCommand(alloc.port_n, alloc.starboard_n, vessel.thrusters.command(alloc.port_n),
+                            vessel.thrusters.command(alloc.starboard_n))
+        plan = self.planner.plan
+        mode = "guard" if out.mode == "guard" else plan.kind
+        status = Status(t=t, mode=mode, obstacle_id=plan.obstacle_id, direction=plan.direction,
+                        desired_vn=F[0], desired_ve=F[1], surge_force_n=self._applied[0],
+                        yaw_moment_nm=self._applied[1], s1=out.s1, s2=out.s2,
+                        saturated=alloc.saturated,
+                        distance_to_target_m=math.hypot(target.north - n, target.east - e),
+                        switched=switched, estimate=est[:6])
+        self._last = (cmd, status)
+        return cmd, status
+
+    def _idle(self, t, est):
+        self._applied = (0.0, 0.0)
+        status = Status(t=t, mode="idle", obstacle_id=None, direction=None, desired_vn=0.0,
+                        desired_ve=0.0, surge_force_n=0.0, yaw_moment_nm=0.0, s1=0.0, s2=0.0,
+                        saturated=False, distance_to_target_m=math.nan, estimate=est[:6])
+        self._last = (ThrustCommand.zero(), status)
+        return self._last
+
+
+def _require_finite(name: str, *values: float):
+    for v in values:
+        if not math.isfinite(v):
+            raise ValueError(f"{name} has a non-finite value: {values}")

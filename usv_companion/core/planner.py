@@ -1,0 +1,284 @@
+"""Obstacle selection and trajectory switching (paper Section 2.4, Steps 1-5, Remark 2).
+
+At every step the straight line of sight (LOS) from the vessel to the target is tested against
+the (inflated) ellipses. The nearest blocking ellipse gets a limit-cycle field (Eq. 17); with
+none, the target field (Eq. 4) is used. Each new field starts its gain and rate ramps (Eqs. 5-6,
+12-13) and a quintic blend g(t) (Eqs. 20-22) that carries the previous desired velocity and its
+rate continuously into the new field.
+
+Safety filter (not in the paper): each field sees one obstacle, so on the way to the next limit
+cycle the desired path may cut through an obstacle it has just left or passes close by. For
+every other ellipse within `barrier_range_m`, the desired velocity is corrected minimally along
+the ellipse's gradient so that d ell/dt >= -barrier_rate * ell (a control barrier function; near
+the boundary this limits the approach speed to barrier_rate times the distance). Set
+barrier_rate to 0 to follow the paper literally.
+
+Hysteresis, so that pose noise does not make the plan flicker (NOTES.md):
+- an obstacle the vessel is inside blocks only if the LOS points further inward;
+- the current obstacle is released as soon as the LOS misses it;
+- the obstacle just released re-engages only on an ellipse shrunk by `reengage_shrink`;
+- switches are at least `dwell_s` apart, unless a blocking entry is nearer than
+  `urgent_distance_m`;
+- a new obstacle replaces the current one only if its entry is nearer by `switch_margin_m`;
+- the rotation sign is fixed at the switch: sigma = sign(u0 x du), the cross product of the
+  vessel's offset from the centre and the LOS direction in the ellipse's normalised frame.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+import numpy as np
+
+from .fields import LimitCycleField, TargetField
+from .geometry import normalised, segment_entries, segment_entry
+from .ramps import QuinticBlend, QuinticRamp
+from .types import EllipseObstacle, TargetState
+
+_VECTORISE_ABOVE = 16
+_DIFF_STEP_S = 1e-3
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    target_gain: float = 0.25          # k_bar on the transitional target trajectory
+    cycle_gain: float = 0.04           # k_bar on limit cycles
+    cycle_rate: float = 0.05           # Omega_bar (rad/s), magnitude
+    transition_s: float = 0.2          # ramp and blend period (paper Section 4)
+    speed_cap_mps: float = 1.2         # desired-speed cap, direction kept (NOTES item 4)
+    inflation_m: float = 0.0           # added to both semi-axes (hull half-length + margin)
+    dwell_s: float = 1.0
+    reengage_shrink: float = 0.95
+    switch_margin_m: float = 0.25
+    urgent_distance_m: float = 0.0
+    barrier_rate: float = 2.0          # 1/s; 0 disables the safety filter on other obstacles
+    barrier_margin_m: float = 0.02     # the filter keeps this far outside the inflated ellipses
+    barrier_range_m: float = 3.0       # obstacles nearer than this are filtered
+
+
+@dataclass(frozen=True)
+class Plan:
+    """The active trajectory: what the Status and the metrics report."""
+
+    kind: str                         # "target" | "limit_cycle"
+    obstacle_id: Optional[int]
+    direction: Optional[str]          # "cw" | "ccw" on a north-up map
+    t_start: float
+
+
+class Planner:
+    """Stateful trajectory selector; `desired` is the velocity field currently in force."""
+
+    def __init__(self, config: PlannerConfig):
+        self.config = config
+        self.plan: Optional[Plan] = None
+        self._field = None
+        self._blend: tuple[QuinticBlend, QuinticBlend] | None = None
+        self._last_switch_t = -math.inf
+        self._released_id: Optional[int] = None
+        self._guarded: list[EllipseObstacle] = []
+        self._guard_t = 0.0
+
+    # --- the field in force ---------------------------------------------------------------
+    def desired(self, north: float, east: float, t: float) -> tuple[float, float]:
+        """Capped field velocity plus the continuity blend (Eq. 20)."""
+        vn, ve = self._field.velocity(north, east, t)
+        cap = self.config.speed_cap_mps
+        speed = math.hypot(vn, ve)
+        if speed > cap:
+            vn, ve = vn * cap / speed, ve * cap / speed
+        if self._blend is not None:
+            bn, be = self._blend
+            vn += bn.value(t)
+            ve += be.value(t)
+        if self._guarded:
+            vn, ve = self._barrier(north, east, t, vn, ve)
+        return vn, ve
+
+    def _barrier(self, north, east, t, vn, ve):
+        """Minimal correction keeping d ell/dt >= -gamma ell for each nearby other ellipse."""
+        gamma = self.config.barrier_rate
+        dt = t - self._guard_t
+        for ob in self._guarded:
+            x1 = north - (ob.north + ob.vn * dt)
+            x2 = east - (ob.east + ob.ve * dt)
+            phi = ob.orientation + ob.turn_rate * dt
+            c, s = math.cos(phi), math.sin(phi)
+            u = (c * x1 + s * x2) / ob.a
+            v = (-s * x1 + c * x2) / ob.b
+            ell = u * u + v * v - 1.0
+            gu, gv = 2.0 * u / ob.a, 2.0 * v / ob.b           # gradient in the ellipse frame
+            gn, ge = c * gu - s * gv, s * gu + c * gv
+            rn = vn - ob.vn + ob.turn_rate * x2                 # velocity relative to the
+            re = ve - ob.ve - ob.turn_rate * x1                 # moving, rotating ellipse
+            rate = gn * rn + ge * re
+            deficit = -gamma * ell - rate
+            if deficit > 0.0:
+                g2 = gn * gn + ge * ge
+                vn += deficit * gn / g2
+                ve += deficit * ge / g2
+        return vn, ve
+
+    def derivatives(self, north: float, east: float, t: float, vel: tuple[float, float],
+                    acc: tuple[float, float]):
+        """(F, dF/dt, d2F/dt2) of the desired velocity along the actual motion.
+
+        Central differences of the field along p(t +- h) = p +- v h + a h^2/2: this is the
+        directional derivative J v + dF/dt and its second-order analogue, never a difference of
+        measured signals.
+        """
+        h = _DIFF_STEP_S
+        hh = 0.5 * h * h
+        f0 = self.desired(north, east, t)
+        fp = self.desired(north + vel[0] * h + acc[0] * hh, east + vel[1] * h + acc[1] * hh, t + h)
+        fm = self.desired(north - vel[0] * h + acc[0] * hh, east - vel[1] * h + acc[1] * hh, t - h)
+        d1 = ((fp[0] - fm[0]) / (2 * h), (fp[1] - fm[1]) / (2 * h))
+        d2 = ((fp[0] - 2 * f0[0] + fm[0]) / (h * h), (fp[1] - 2 * f0[1] + fm[1]) / (h * h))
+        return f0, d1, d2
+
+    # --- selection ------------------------------------------------------------------------
+    def update(self, t: float, north: float, east: float, vel: tuple[float, float],
+               target: TargetState, obstacles: Sequence[EllipseObstacle]) -> bool:
+        """Steps 2-5 at time t; returns True when the active trajectory changed."""
+        cfg = self.config
+        inflated = [ob.inflated(cfg.inflation_m) for ob in obstacles]
+        entries = self._entries(north, east, target, inflated)
+        los = math.hypot(target.north - north, target.east - east)
+
+        current = self.plan.obstacle_id if self.plan is not None else None
+        self._select_guarded(t, north, east, inflated)
+        cur_entry = None
+        best_id, best_entry, best_ob = None, math.inf, None
+        for ob, s in zip(inflated, entries):
+            if s is None:
+                continue
+            d = s * los
+            if ob.id == current:
+                cur_entry = d
+                continue
+            if d < best_entry:
+                best_id, best_entry, best_ob = ob.id, d, ob
+        cur_ob = next((ob for ob in inflated if ob.id == current), None) if current is not None else None
+
+        if self.plan is None:
+            self._switch(t, north, east, vel, target, best_ob)
+            self._select_guarded(t, north, east, inflated)
+            return True
+
+        want = None   # (obstacle or None for target)
+        if self.plan.kind == "target":
+            if best_ob is not None:
+                want = best_ob
+        elif cur_entry is None:
+            want = best_ob if best_ob is not None else "target"
+        elif best_ob is not None and best_entry < cur_entry - cfg.switch_margin_m:
+            want = best_ob
+
+        if want is None:
+            # keep the current plan, but follow the obstacle's latest measurement
+            if cur_ob is not None:
+                self._refresh(t, cur_ob)
+            elif self.plan.kind == "target":
+                self._refresh_target(t, target)
+            return False
+        urgent = best_ob is not None and want is best_ob and best_entry < cfg.urgent_distance_m
+        if t - self._last_switch_t < cfg.dwell_s and not urgent:
+            if cur_ob is not None:
+                self._refresh(t, cur_ob)
+            elif self.plan.kind == "target":
+                self._refresh_target(t, target)
+            return False
+        self._switch(t, north, east, vel, target, None if want == "target" else want)
+        self._select_guarded(t, north, east, inflated)
+        return True
+
+    def _select_guarded(self, t, north, east, inflated):
+        """The other ellipses near enough for the safety filter to watch this step."""
+        cfg = self.config
+        self._guard_t = t
+        if cfg.barrier_rate <= 0.0:
+            self._guarded = []
+            return
+        active = self.plan.obstacle_id if self.plan is not None else None
+        reach = cfg.barrier_range_m + cfg.barrier_margin_m
+        self._guarded = [ob.inflated(cfg.barrier_margin_m) for ob in inflated
+                         if ob.id != active and math.hypot(ob.north - north, ob.east - east) < ob.a + reach]
+
+    def _entries(self, north, east, target, inflated) -> list[Optional[float]]:
+        """LOS entry parameter s in [0, 1] for each ellipse, None where it does not block."""
+        shrink = self.config.reengage_shrink
+        n = len(inflated)
+        if n > _VECTORISE_ABOVE:
+            arr = np.array([(o.north, o.east, o.orientation, o.a, o.b) for o in inflated])
+            scale = np.array([shrink if o.id == self._released_id else 1.0 for o in inflated])
+            s = segment_entries(north, east, target.north, target.east, arr[:, 0], arr[:, 1],
+                                np.cos(arr[:, 2]), np.sin(arr[:, 2]), arr[:, 3] * scale,
+                                arr[:, 4] * scale)
+            cand = [i for i in np.flatnonzero(~np.isnan(s))]
+            out: list[Optional[float]] = [None] * n
+            for i in cand:
+                out[i] = self._blocks(inflated[i], north, east, target, float(s[i]))
+            return out
+        out = []
+        for ob in inflated:
+            test = ob if ob.id != self._released_id else _shrunk(ob, shrink)
+            s = segment_entry(test, north, east, target.north, target.east)
+            out.append(None if s is None else self._blocks(test, north, east, target, s))
+        return out
+
+    @staticmethod
+    def _blocks(ob: EllipseObstacle, north, east, target, s: float) -> Optional[float]:
+        """Apply the inside-the-ellipse and target-inside rules to a raw LOS entry."""
+        tu, tv = normalised(ob, target.north, target.east)
+        if tu * tu + tv * tv <= 1.0:
+            return None                       # target inside: the ellipse cannot be avoided
+        if s == 0.0:
+            u0, v0 = normalised(ob, north, east)
+            if u0 * (tu - u0) + v0 * (tv - v0) >= 0.0:
+                return None                   # inside, but the LOS points outward
+        return s
+
+    # --- switching ------------------------------------------------------------------------
+    def _switch(self, t, north, east, vel, target, ob: Optional[EllipseObstacle]):
+        cfg = self.config
+        prev_field = self._field is not None
+        if prev_field:
+            d_prev, r_prev, _ = self.derivatives(north, east, t, vel, (0.0, 0.0))
+        else:
+            d_prev, r_prev = vel, (0.0, 0.0)
+        if self.plan is not None and self.plan.obstacle_id is not None:
+            self._released_id = self.plan.obstacle_id
+        if ob is None:
+            self._field = TargetField(target, t, QuinticRamp.from_final(t, cfg.transition_s, cfg.target_gain))
+            self.plan = Plan("target", None, None, t)
+        else:
+            u0, v0 = normalised(ob, north, east)
+            u1, v1 = normalised(ob, target.north, target.east)
+            cross = u0 * (v1 - v0) - v0 * (u1 - u0)
+            sigma = 1 if cross >= 0.0 else -1
+            self._field = LimitCycleField(ob, t, QuinticRamp.from_final(t, cfg.transition_s, cfg.cycle_gain),
+                                          QuinticRamp.from_final(t, cfg.transition_s, cfg.cycle_rate), sigma)
+            self.plan = Plan("limit_cycle", ob.id, "cw" if sigma > 0 else "ccw", t)
+            if ob.id == self._released_id:
+                self._released_id = None
+        self._blend = None
+        d_new, r_new, _ = self.derivatives(north, east, t, vel, (0.0, 0.0))
+        t1 = t + cfg.transition_s
+        self._blend = (QuinticBlend(t, t1, d_prev[0] - d_new[0], r_prev[0] - r_new[0]),
+                       QuinticBlend(t, t1, d_prev[1] - d_new[1], r_prev[1] - r_new[1]))
+        self._last_switch_t = t
+
+    def _refresh(self, t: float, ob: EllipseObstacle):
+        """Follow the current obstacle's newest measurement without restarting the ramps."""
+        f = self._field
+        self._field = LimitCycleField(ob, t, f.gain, f.rate, f.direction)
+
+    def _refresh_target(self, t: float, target: TargetState):
+        self._field = TargetField(target, t, self._field.gain)
+
+
+def _shrunk(ob: EllipseObstacle, factor: float) -> EllipseObstacle:
+    return EllipseObstacle(ob.id, ob.north, ob.east, ob.a * factor, ob.b * factor,
+                           ob.orientation, ob.vn, ob.ve, ob.turn_rate)
