@@ -237,13 +237,16 @@ def load_scenario(path) -> Scenario:
 
     sim = _simulation(sec.section("simulation"))
     truth = _truth(sec.section("plant"))
+    sitl_raw = sec.raw("sitl", {})
+    if not isinstance(sitl_raw, dict):
+        raise ConfigError(str(path), "sitl", f"expected a mapping, got {_kind(sitl_raw)}")
     sec.done()
     ids = [o.id for o in obstacles]
     if len(set(ids)) != len(ids):
         raise ConfigError(str(path), "obstacles", f"obstacle ids must be unique, got {ids}")
     return Scenario(name=name, source=str(path), pilot=pilot, start_north=sn, start_east=se,
                     start_yaw=syaw, target=target, obstacles=tuple(obstacles), simulation=sim,
-                    truth=truth, description=description)
+                    truth=truth, description=description, sitl=sitl_raw)
 
 
 def _velocity(sec: Section, key: str) -> tuple[float, float]:

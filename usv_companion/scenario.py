@@ -88,3 +88,4 @@ class Scenario:
     simulation: SimulationSettings
     truth: PlantTruth
     description: str = ""
+    sitl: dict = field(default_factory=dict)   # the raw `sitl:` section, validated by sitl.config
