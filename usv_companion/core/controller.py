@@ -55,7 +55,7 @@ class ControllerConfig:
     boundary1: float = 0.1
     boundary2: float = 0.1
     uncertainty: float = 0.1
-    b_min: float = 0.5
+    b_min: float = 2.0
     guard_enter_rad: float = math.radians(100.0)
     guard_exit_rad: float = math.radians(45.0)
     guard_min_speed_mps: float = 0.05

@@ -21,9 +21,9 @@ from .types import Pose
 class EstimatorConfig:
     position_sigma_m: float = 0.003
     heading_sigma_rad: float = math.radians(0.15)
-    surge_accel_sigma: float = 0.3       # model-error acceleration noise (m/s^2 / sqrt(Hz))
-    sway_accel_sigma: float = 0.3
-    yaw_accel_sigma: float = 3.0         # rad/s^2 / sqrt(Hz)
+    surge_accel_sigma: float = 0.05     # model-error acceleration noise (m/s^2 / sqrt(Hz))
+    sway_accel_sigma: float = 0.01
+    yaw_accel_sigma: float = 0.2        # rad/s^2 / sqrt(Hz)
     estimate_current: bool = False
     current_sigma: float = 0.01          # random walk of the current (m/s / sqrt(s))
 
@@ -100,4 +100,5 @@ class StateEstimator:
         K = np.linalg.solve(S, P[:3, :]).T        # P H^T S^-1, H selects the first three states
         self.x = x + K @ y
         self.x[2] = wrap_angle(float(self.x[2]))
-        self.P = P - K @ P[:3, :]
+        P = P - K @ S @ K.T
+        self.P = 0.5 * (P + P.T)
