@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from usv_companion.core.model import ModelParams, forces_to_wrench, state_derivative, wrap_angle
+from usv_companion.core.model import ModelParams, body_accelerations, forces_to_wrench, wrap_angle
 
 
 @dataclass(frozen=True)
@@ -31,16 +31,19 @@ class Plant:
         self.starboard_n = 0.0
         self.port_failed = False
         self.starboard_failed = False
+        self.current = (params.current_n, params.current_e)   # current of the last step
 
     def _clip(self, f: float) -> float:
         p = self.params
         return min(max(f, -p.max_reverse_n), p.max_forward_n)
 
     def step(self, dt: float, port_cmd_n: float, starboard_cmd_n: float,
-             extra_force: tuple[float, float, float] = (0.0, 0.0, 0.0)):
+             extra_force: tuple[float, float, float] = (0.0, 0.0, 0.0),
+             current: tuple[float, float] | None = None):
         """Advance dt seconds with the given propeller force demands (N).
 
-        `extra_force` is a disturbance (surge N, sway N, yaw N m) in the body frame.
+        `extra_force` is a disturbance (surge N, sway N, yaw N m) in the body frame; `current`
+        (north, east m/s) replaces the constant current of the parameters for this step.
         """
         p = self.params
         port = 0.0 if self.port_failed else self._clip(port_cmd_n)
@@ -55,7 +58,9 @@ class Plant:
         f, T = forces_to_wrench(self.port_n, self.starboard_n, p.separation_m)
         fx, fy, mz = extra_force
         m = p.model
-        self.state = _rk4(self.state, dt, m, f + fx, T + mz, fy, p.current_n, p.current_e)
+        cn, ce = (p.current_n, p.current_e) if current is None else current
+        self.current = (cn, ce)
+        self.state = _rk4(self.state, dt, m, f + fx, T + mz, fy, cn, ce)
 
     @property
     def pose(self) -> tuple[float, float, float]:
@@ -65,17 +70,21 @@ class Plant:
     def ground_velocity(self) -> tuple[float, float]:
         _, _, yaw, vx, vy, _ = self.state
         c, s = math.cos(yaw), math.sin(yaw)
-        return vx * c - vy * s + self.params.current_n, vx * s + vy * c + self.params.current_e
+        cn, ce = self.current
+        return vx * c - vy * s + cn, vx * s + vy * c + ce
 
 
 def _rk4(x, dt, m, f, T, sway_force, cn, ce):
-    def d(state):
-        out = state_derivative(m, state, f, T, cn, ce)
-        if sway_force:
-            out = out[:4] + (out[4] + sway_force / m.m22,) + out[5:]
-        return out
-    k1 = d(x)
-    k2 = d(tuple(xi + 0.5 * dt * ki for xi, ki in zip(x, k1)))
-    k3 = d(tuple(xi + 0.5 * dt * ki for xi, ki in zip(x, k2)))
-    k4 = d(tuple(xi + dt * ki for xi, ki in zip(x, k3)))
-    return tuple(xi + dt / 6.0 * (a + 2 * b + 2 * c + e) for xi, a, b, c, e in zip(x, k1, k2, k3, k4))
+    """One classical Runge-Kutta step of Eqs. 25-26 plus current and a sway disturbance."""
+    def d(yaw, vx, vy, w):
+        c, s = math.cos(yaw), math.sin(yaw)
+        ax, ay, aw = body_accelerations(m, vx, vy, w, f, T)
+        return vx * c - vy * s + cn, vx * s + vy * c + ce, w, ax, ay + sway_force / m.m22, aw
+    n, e, yaw, vx, vy, w = x
+    h = 0.5 * dt
+    k1 = d(yaw, vx, vy, w)
+    k2 = d(yaw + h * k1[2], vx + h * k1[3], vy + h * k1[4], w + h * k1[5])
+    k3 = d(yaw + h * k2[2], vx + h * k2[3], vy + h * k2[4], w + h * k2[5])
+    k4 = d(yaw + dt * k3[2], vx + dt * k3[3], vy + dt * k3[4], w + dt * k3[5])
+    r = dt / 6.0
+    return tuple(xi + r * (a + 2.0 * b + 2.0 * c + q) for xi, a, b, c, q in zip(x, k1, k2, k3, k4))

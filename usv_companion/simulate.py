@@ -69,6 +69,7 @@ def simulate(scenario: Scenario, keep_log: bool = True, seed: Optional[int] = No
     cmd = None
     nonfinite = False
     prev_pos = plant.pose[:2]
+    hull_reach = math.hypot(vessel.length_m, vessel.beam_m) / 2.0 if sim.collision_model == "hull" else 0.0
     wall0 = time.perf_counter()
     t = 0.0
     for i in range(n_steps + 1):
@@ -77,13 +78,19 @@ def simulate(scenario: Scenario, keep_log: bool = True, seed: Optional[int] = No
         obstacles = obstacles_at(scenario.obstacles, t)
         target = scenario.target.state(t)
         for ob in obstacles:
+            # outside the ellipse E at normalised radius rho, the distance is at least
+            # (rho - 1) b, because E + ball(delta) lies inside (1 + delta/b) E
+            ell = level(ob, n, e)
+            lower = ob.b * (math.sqrt(ell + 1.0) - 1.0) if ell > 0.0 else -math.inf
+            if lower >= min_clear[ob.id] and lower > hull_reach:
+                continue
             d = signed_distance(ob, n, e)
             if d < min_clear[ob.id]:
                 min_clear[ob.id] = d
             if sim.collision_model == "point":
                 if d < 0.0:
                     collided_with.add(ob.id)
-            elif d < vessel.length_m and any(level(ob, pn, pe) < 0.0 for pn, pe in hull_points(vessel, n, e, yaw)):
+            elif d < hull_reach and any(level(ob, pn, pe) < 0.0 for pn, pe in hull_points(vessel, n, e, yaw)):
                 collided_with.add(ob.id)
         dist = math.hypot(target.north - n, target.east - e)
         if caught_t is None and dist < sim.catch_radius_m:

@@ -32,7 +32,7 @@ class StateEstimator:
     def __init__(self, model: ModelParams, config: EstimatorConfig):
         self.model = model
         self.config = config
-        self.x: np.ndarray | None = None
+        self.x: list[float] | None = None
         self.P: np.ndarray | None = None
         self.t: float | None = None
         c = config
@@ -41,13 +41,15 @@ class StateEstimator:
                             c.yaw_accel_sigma ** 2,
                             c.current_sigma ** 2 if c.estimate_current else 0.0,
                             c.current_sigma ** 2 if c.estimate_current else 0.0])
+        self._F = np.eye(8)
+        self._Sinv = np.zeros((3, 3))
 
     @property
     def initialised(self) -> bool:
         return self.x is not None
 
     def reset(self, t: float, pose: Pose):
-        self.x = np.array([pose.north, pose.east, pose.yaw, 0.0, 0.0, 0.0, 0.0, 0.0])
+        self.x = [pose.north, pose.east, pose.yaw, 0.0, 0.0, 0.0, 0.0, 0.0]
         cur = 0.2 ** 2 if self.config.estimate_current else 0.0
         self.P = np.diag([self._R[0, 0], self._R[1, 1], self._R[2, 2], 0.05, 0.05, 0.05, cur, cur])
         self.t = t
@@ -66,39 +68,54 @@ class StateEstimator:
 
     def state(self) -> tuple:
         """(north, east, yaw, vx, vy, omega, current_n, current_e) as floats."""
-        return tuple(float(v) for v in self.x)
+        return tuple(self.x)
 
     def _predict(self, dt: float, f: float, T: float):
         p = self.model
-        n, e, yaw, vx, vy, w, cn, ce = (float(v) for v in self.x)
-        # midpoint integration of the nominal model
-        def deriv(yaw, vx, vy, w):
-            c, s = math.cos(yaw), math.sin(yaw)
-            ax, ay, aw = body_accelerations(p, vx, vy, w, f, T)
-            return vx * c - vy * s + cn, vx * s + vy * c + ce, w, ax, ay, aw
-        k1 = deriv(yaw, vx, vy, w)
-        h = 0.5 * dt
-        k2 = deriv(yaw + h * k1[2], vx + h * k1[3], vy + h * k1[4], w + h * k1[5])
+        n, e, yaw, vx, vy, w, cn, ce = self.x
         c, s = math.cos(yaw), math.sin(yaw)
+        # midpoint integration of the nominal model
+        ax, ay, aw = body_accelerations(p, vx, vy, w, f, T)
+        h = 0.5 * dt
+        ym, vxm, vym, wm = yaw + h * w, vx + h * ax, vy + h * ay, w + h * aw
+        axm, aym, awm = body_accelerations(p, vxm, vym, wm, f, T)
+        cm, sm = math.cos(ym), math.sin(ym)
+        self.x = [n + dt * (vxm * cm - vym * sm + cn), e + dt * (vxm * sm + vym * cm + ce),
+                  yaw + dt * wm, vx + dt * axm, vy + dt * aym, w + dt * awm, cn, ce]
         md = p.m22 - p.m11
-        J = np.zeros((8, 8))
-        J[0, 2], J[0, 3], J[0, 4], J[0, 6] = -vx * s - vy * c, c, -s, 1.0
-        J[1, 2], J[1, 3], J[1, 4], J[1, 7] = vx * c - vy * s, s, c, 1.0
-        J[2, 5] = 1.0
-        J[3, 3], J[3, 4], J[3, 5] = -p.d1 * dspow(vx, p.alpha1) / p.m11, p.m22 * w / p.m11, p.m22 * vy / p.m11
-        J[4, 3], J[4, 4], J[4, 5] = -p.m11 * w / p.m22, -p.d2 * dspow(vy, p.alpha2) / p.m22, -p.m11 * vx / p.m22
-        J[5, 3], J[5, 4], J[5, 5] = -md * vy / p.m33, -md * vx / p.m33, -p.d3 * dspow(w, p.alpha3) / p.m33
-        F = np.eye(8) + dt * J
-        self.x = np.array([n + dt * k2[0], e + dt * k2[1], yaw + dt * k2[2], vx + dt * k2[3],
-                           vy + dt * k2[4], w + dt * k2[5], cn, ce])
-        self.P = F @ self.P @ F.T + np.diag(self._q * dt)
+        F = self._F
+        F[0, 2], F[0, 3], F[0, 4], F[0, 6] = dt * (-vx * s - vy * c), dt * c, -dt * s, dt
+        F[1, 2], F[1, 3], F[1, 4], F[1, 7] = dt * (vx * c - vy * s), dt * s, dt * c, dt
+        F[2, 5] = dt
+        F[3, 3] = 1.0 - dt * p.d1 * dspow(vx, p.alpha1) / p.m11
+        F[3, 4], F[3, 5] = dt * p.m22 * w / p.m11, dt * p.m22 * vy / p.m11
+        F[4, 3], F[4, 5] = -dt * p.m11 * w / p.m22, -dt * p.m11 * vx / p.m22
+        F[4, 4] = 1.0 - dt * p.d2 * dspow(vy, p.alpha2) / p.m22
+        F[5, 3], F[5, 4] = -dt * md * vy / p.m33, -dt * md * vx / p.m33
+        F[5, 5] = 1.0 - dt * p.d3 * dspow(w, p.alpha3) / p.m33
+        P = F @ self.P @ F.T
+        P.flat[::9] += self._q * dt
+        self.P = P
 
     def _correct(self, pose: Pose):
         x, P = self.x, self.P
-        y = np.array([pose.north - x[0], pose.east - x[1], wrap_angle(pose.yaw - x[2])])
-        S = P[:3, :3] + self._R
-        K = np.linalg.solve(S, P[:3, :]).T        # P H^T S^-1, H selects the first three states
-        self.x = x + K @ y
-        self.x[2] = wrap_angle(float(self.x[2]))
-        P = P - K @ S @ K.T
+        y0, y1, y2 = pose.north - x[0], pose.east - x[1], wrap_angle(pose.yaw - x[2])
+        (s00, s01, s02), (s10, s11, s12), (s20, s21, s22) = (P[:3, :3] + self._R).tolist()
+        # closed-form inverse of the 3x3 innovation covariance
+        c00, c01, c02 = s11 * s22 - s12 * s21, s02 * s21 - s01 * s22, s01 * s12 - s02 * s11
+        det = s00 * c00 + s10 * c01 + s20 * c02
+        inv = self._Sinv
+        inv[0, 0], inv[0, 1], inv[0, 2] = c00 / det, c01 / det, c02 / det
+        inv[1, 0] = (s12 * s20 - s10 * s22) / det
+        inv[1, 1] = (s00 * s22 - s02 * s20) / det
+        inv[1, 2] = (s02 * s10 - s00 * s12) / det
+        inv[2, 0] = (s10 * s21 - s11 * s20) / det
+        inv[2, 1] = (s01 * s20 - s00 * s21) / det
+        inv[2, 2] = (s00 * s11 - s01 * s10) / det
+        PHt = P[:, :3]
+        K = PHt @ inv
+        dx = (K @ (y0, y1, y2)).tolist()
+        self.x = [xi + di for xi, di in zip(x, dx)]
+        self.x[2] = wrap_angle(self.x[2])
+        P = P - K @ PHt.T
         self.P = 0.5 * (P + P.T)

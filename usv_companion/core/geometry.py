@@ -94,21 +94,7 @@ def _distance_first_quadrant(a: float, b: float, p: float, q: float) -> float:
             if g == 0.0:
                 return 0.0
             r0 = (a / b) ** 2
-            lo = z1 - 1.0
-            hi = math.hypot(r0 * z0, z1) if g > 0.0 else 0.0
-            sv = 0.0
-            for _ in range(96):
-                sv = 0.5 * (lo + hi)
-                if sv == lo or sv == hi:
-                    break
-                n0, n1 = r0 * z0 / (sv + r0), z1 / (sv + 1.0)
-                gv = n0 * n0 + n1 * n1 - 1.0
-                if gv > 0.0:
-                    lo = sv
-                elif gv < 0.0:
-                    hi = sv
-                else:
-                    break
+            sv = _root(r0, z0, z1, g)
             x0 = r0 * p / (sv + r0)
             x1 = q / (sv + 1.0)
             return math.hypot(x0 - p, x1 - q)
@@ -121,3 +107,37 @@ def _distance_first_quadrant(a: float, b: float, p: float, q: float) -> float:
         x1 = b * math.sqrt(max(1.0 - xr * xr, 0.0))
         return math.hypot(x0 - p, x1)
     return abs(p - a)
+
+
+def _root(r0: float, z0: float, z1: float, g: float) -> float:
+    """Root of G(s) = (r0 z0/(s + r0))^2 + (z1/(s + 1))^2 - 1 on s > -1 (Eberly).
+
+    G is convex and decreasing there, so Newton's method from a point with G >= 0 climbs
+    monotonically to the root; bisection guards the rare case where it stalls.
+    """
+    lo = z1 - 1.0
+    hi = math.hypot(r0 * z0, z1) - 1.0 if g > 0.0 else 0.0
+    s = lo
+    for _ in range(60):
+        n0, n1 = r0 * z0 / (s + r0), z1 / (s + 1.0)
+        gv = n0 * n0 + n1 * n1 - 1.0
+        if gv <= 0.0:
+            return s                             # at the root to rounding
+        if not math.isfinite(gv):
+            break
+        dg = -2.0 * (n0 * n0 / (s + r0) + n1 * n1 / (s + 1.0))
+        step = -gv / dg
+        s += step
+        if step <= 1e-15 * (1.0 + abs(s)):
+            return s
+    for _ in range(200):                         # fallback: plain bisection
+        s = 0.5 * (lo + hi)
+        n0, n1 = r0 * z0 / (s + r0), z1 / (s + 1.0)
+        gv = n0 * n0 + n1 * n1 - 1.0
+        if gv > 0.0:
+            lo = s
+        else:
+            hi = s
+        if hi - lo <= 1e-15 * (1.0 + abs(s)):
+            break
+    return s

@@ -48,9 +48,18 @@ def dspow(v: float, alpha: float) -> float:
 def body_accelerations(p: ModelParams, vx: float, vy: float, w: float,
                        f: float, T: float) -> tuple[float, float, float]:
     """(dvx/dt, dvy/dt, domega/dt) from Eq. 26 for surge force f and yaw moment T."""
-    dvx = (f + p.m22 * vy * w - p.d1 * spow(vx, p.alpha1)) / p.m11
-    dvy = (-p.m11 * vx * w - p.d2 * spow(vy, p.alpha2)) / p.m22
-    dw = (T - (p.m22 - p.m11) * vx * vy - p.d3 * spow(w, p.alpha3)) / p.m33
+    g1 = abs(vx) ** p.alpha1
+    g2 = abs(vy) ** p.alpha2
+    g3 = abs(w) ** p.alpha3
+    if vx < 0.0:
+        g1 = -g1
+    if vy < 0.0:
+        g2 = -g2
+    if w < 0.0:
+        g3 = -g3
+    dvx = (f + p.m22 * vy * w - p.d1 * g1) / p.m11
+    dvy = (-p.m11 * vx * w - p.d2 * g2) / p.m22
+    dw = (T - (p.m22 - p.m11) * vx * vy - p.d3 * g3) / p.m33
     return dvx, dvy, dw
 
 

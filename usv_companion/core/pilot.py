@@ -60,14 +60,15 @@ class Pilot:
         vel = (vx * c - vy * s + cn, vx * s + vy * c + ce)
 
         switched = self.planner.update(t, n, e, vel, target, obstacles)
-        F, dF, _ = self.planner.derivatives(n, e, t, vel, (0.0, 0.0))
+        F, dF, ddF0 = self.planner.derivatives(n, e, t, vel)
         Fw = (F[0] - cn, F[1] - ce)                # desired velocity through the water
         self.controller.integrate(dt, yaw, vx, vy, Fw, self._saturated)
 
         def ddF_of_f(f: float):
             ax, ay, _ = body_accelerations(self.config.vessel.model, vx, vy, w, f, 0.0)
             acc = (ax * c - ay * s - w * (vx * s + vy * c), ax * s + ay * c + w * (vx * c - vy * s))
-            return self.planner.derivatives(n, e, t, vel, acc)[2]
+            ja = self.planner.along(n, e, t, F, acc)
+            return ddF0[0] + ja[0], ddF0[1] + ja[1]
 
         out = self.controller.compute(yaw, vx, vy, w, Fw, dF, ddF_of_f)
         vessel = self.config.vessel

@@ -34,6 +34,7 @@ import numpy as np
 
 from .fields import LimitCycleField, TargetField
 from .geometry import normalised, segment_entries, segment_entry
+from .obstacles import ObstacleSet
 from .ramps import QuinticBlend, QuinticRamp
 from .types import EllipseObstacle, TargetState
 
@@ -121,53 +122,60 @@ class Planner:
                 ve += deficit * ge / g2
         return vn, ve
 
-    def derivatives(self, north: float, east: float, t: float, vel: tuple[float, float],
-                    acc: tuple[float, float]):
-        """(F, dF/dt, d2F/dt2) of the desired velocity along the actual motion.
+    def derivatives(self, north: float, east: float, t: float, vel: tuple[float, float]):
+        """(F, dF/dt, d2F/dt2 at zero acceleration) of the desired velocity along the motion.
 
-        Central differences of the field along p(t +- h) = p +- v h + a h^2/2: this is the
-        directional derivative J v + dF/dt and its second-order analogue, never a difference of
-        measured signals.
+        Central differences of the field along p(t +- h) = p +- v h: the directional derivative
+        J v + dF/dt and its second-order analogue, never a difference of measured signals.
+        The full second derivative adds J a for the vessel's acceleration a (`along`).
         """
         h = _DIFF_STEP_S
-        hh = 0.5 * h * h
         f0 = self.desired(north, east, t)
-        fp = self.desired(north + vel[0] * h + acc[0] * hh, east + vel[1] * h + acc[1] * hh, t + h)
-        fm = self.desired(north - vel[0] * h + acc[0] * hh, east - vel[1] * h + acc[1] * hh, t - h)
+        fp = self.desired(north + vel[0] * h, east + vel[1] * h, t + h)
+        fm = self.desired(north - vel[0] * h, east - vel[1] * h, t - h)
         d1 = ((fp[0] - fm[0]) / (2 * h), (fp[1] - fm[1]) / (2 * h))
         d2 = ((fp[0] - 2 * f0[0] + fm[0]) / (h * h), (fp[1] - 2 * f0[1] + fm[1]) / (h * h))
         return f0, d1, d2
 
+    def along(self, north: float, east: float, t: float, f0: tuple[float, float],
+              direction: tuple[float, float]) -> tuple[float, float]:
+        """J d: the field's spatial derivative along `direction` (one-sided difference)."""
+        scale = math.hypot(direction[0], direction[1])
+        if scale == 0.0:
+            return 0.0, 0.0
+        eps = 1e-6 / scale                              # a step of 1 um along d
+        f1 = self.desired(north + direction[0] * eps, east + direction[1] * eps, t)
+        return (f1[0] - f0[0]) / eps, (f1[1] - f0[1]) / eps
+
     # --- selection ------------------------------------------------------------------------
     def update(self, t: float, north: float, east: float, vel: tuple[float, float],
-               target: TargetState, obstacles: Sequence[EllipseObstacle]) -> bool:
-        """Steps 2-5 at time t; returns True when the active trajectory changed."""
-        cfg = self.config
-        inflated = [ob.inflated(cfg.inflation_m) for ob in obstacles]
-        entries = self._entries(north, east, target, inflated)
-        los = math.hypot(target.north - north, target.east - east)
+               target: TargetState, obstacles) -> bool:
+        """Steps 2-5 at time t; returns True when the active trajectory changed.
 
+        `obstacles`: a sequence of EllipseObstacle or an ObstacleSet (uninflated).
+        """
+        cfg = self.config
         current = self.plan.obstacle_id if self.plan is not None else None
-        self._select_guarded(t, north, east, inflated)
+        if len(obstacles) > _VECTORISE_ABOVE:
+            hits, cur_ob, near = self._scan_vectorised(north, east, target, ObstacleSet.of(obstacles), current)
+        else:
+            hits, cur_ob, near = self._scan(north, east, target, obstacles, current)
+        los = math.hypot(target.north - north, target.east - east)
         cur_entry = None
-        best_id, best_entry, best_ob = None, math.inf, None
-        for ob, s in zip(inflated, entries):
-            if s is None:
-                continue
+        best_entry, best_ob = math.inf, None
+        for ob, s in hits:
             d = s * los
             if ob.id == current:
                 cur_entry = d
-                continue
-            if d < best_entry:
-                best_id, best_entry, best_ob = ob.id, d, ob
-        cur_ob = next((ob for ob in inflated if ob.id == current), None) if current is not None else None
+            elif d < best_entry:
+                best_entry, best_ob = d, ob
 
         if self.plan is None:
             self._switch(t, north, east, vel, target, best_ob)
-            self._select_guarded(t, north, east, inflated)
+            self._watch(t, near)
             return True
 
-        want = None   # (obstacle or None for target)
+        want = None   # an obstacle, "target", or None to keep the current plan
         if self.plan.kind == "target":
             if best_ob is not None:
                 want = best_ob
@@ -175,58 +183,60 @@ class Planner:
             want = best_ob if best_ob is not None else "target"
         elif best_ob is not None and best_entry < cur_entry - cfg.switch_margin_m:
             want = best_ob
+        if want is not None:
+            urgent = want is best_ob and best_entry < cfg.urgent_distance_m
+            if t - self._last_switch_t >= cfg.dwell_s or urgent:
+                self._switch(t, north, east, vel, target, None if want == "target" else want)
+                self._watch(t, near)
+                return True
+        # keep the current plan, following the newest measurement of its obstacle or target
+        if cur_ob is not None:
+            self._refresh(t, cur_ob)
+        elif self.plan.kind == "target":
+            self._refresh_target(t, target)
+        self._watch(t, near)
+        return False
 
-        if want is None:
-            # keep the current plan, but follow the obstacle's latest measurement
-            if cur_ob is not None:
-                self._refresh(t, cur_ob)
-            elif self.plan.kind == "target":
-                self._refresh_target(t, target)
-            return False
-        urgent = best_ob is not None and want is best_ob and best_entry < cfg.urgent_distance_m
-        if t - self._last_switch_t < cfg.dwell_s and not urgent:
-            if cur_ob is not None:
-                self._refresh(t, cur_ob)
-            elif self.plan.kind == "target":
-                self._refresh_target(t, target)
-            return False
-        self._switch(t, north, east, vel, target, None if want == "target" else want)
-        self._select_guarded(t, north, east, inflated)
-        return True
-
-    def _select_guarded(self, t, north, east, inflated):
-        """The other ellipses near enough for the safety filter to watch this step."""
+    def _scan(self, north, east, target, obstacles, current):
+        """(blocking (inflated obstacle, s) pairs, current inflated obstacle, nearby ones)."""
         cfg = self.config
-        self._guard_t = t
-        if cfg.barrier_rate <= 0.0:
-            self._guarded = []
-            return
-        active = self.plan.obstacle_id if self.plan is not None else None
-        reach = cfg.barrier_range_m + cfg.barrier_margin_m
-        self._guarded = [ob.inflated(cfg.barrier_margin_m) for ob in inflated
-                         if ob.id != active and math.hypot(ob.north - north, ob.east - east) < ob.a + reach]
-
-    def _entries(self, north, east, target, inflated) -> list[Optional[float]]:
-        """LOS entry parameter s in [0, 1] for each ellipse, None where it does not block."""
-        shrink = self.config.reengage_shrink
-        n = len(inflated)
-        if n > _VECTORISE_ABOVE:
-            arr = np.array([(o.north, o.east, o.orientation, o.a, o.b) for o in inflated])
-            scale = np.array([shrink if o.id == self._released_id else 1.0 for o in inflated])
-            s = segment_entries(north, east, target.north, target.east, arr[:, 0], arr[:, 1],
-                                np.cos(arr[:, 2]), np.sin(arr[:, 2]), arr[:, 3] * scale,
-                                arr[:, 4] * scale)
-            cand = [i for i in np.flatnonzero(~np.isnan(s))]
-            out: list[Optional[float]] = [None] * n
-            for i in cand:
-                out[i] = self._blocks(inflated[i], north, east, target, float(s[i]))
-            return out
-        out = []
-        for ob in inflated:
+        shrink = cfg.reengage_shrink
+        reach = cfg.barrier_range_m + cfg.barrier_margin_m + cfg.inflation_m
+        hits, cur_ob, near = [], None, []
+        for raw in obstacles:
+            ob = raw.inflated(cfg.inflation_m)
+            if ob.id == current:
+                cur_ob = ob
+            elif math.hypot(ob.north - north, ob.east - east) < raw.a + reach:
+                near.append(ob)
             test = ob if ob.id != self._released_id else _shrunk(ob, shrink)
             s = segment_entry(test, north, east, target.north, target.east)
-            out.append(None if s is None else self._blocks(test, north, east, target, s))
-        return out
+            if s is not None and self._blocks(test, north, east, target, s) is not None:
+                hits.append((ob, s))
+        return hits, cur_ob, near
+
+    def _scan_vectorised(self, north, east, target, obs: ObstacleSet, current):
+        cfg = self.config
+        infl = cfg.inflation_m
+        a, b = obs.a + infl, obs.b + infl
+        rel = self._released_id
+        if rel is not None and rel in obs.index:
+            i = obs.index[rel]
+            a[i] *= cfg.reengage_shrink
+            b[i] *= cfg.reengage_shrink
+        s = segment_entries(north, east, target.north, target.east, obs.north, obs.east,
+                            obs.cos, obs.sin, a, b)
+        hits = []
+        for i in np.flatnonzero(~np.isnan(s)).tolist():
+            ob = obs[i].inflated(infl)
+            test = ob if ob.id != rel else _shrunk(ob, cfg.reengage_shrink)
+            if self._blocks(test, north, east, target, float(s[i])) is not None:
+                hits.append((ob, float(s[i])))
+        cur_ob = obs[obs.index[current]].inflated(infl) if current in obs.index else None
+        reach = cfg.barrier_range_m + cfg.barrier_margin_m + infl
+        close = np.hypot(obs.north - north, obs.east - east) < obs.a + reach
+        near = [obs[i].inflated(infl) for i in np.flatnonzero(close).tolist() if obs[i].id != current]
+        return hits, cur_ob, near
 
     @staticmethod
     def _blocks(ob: EllipseObstacle, north, east, target, s: float) -> Optional[float]:
@@ -240,12 +250,22 @@ class Planner:
                 return None                   # inside, but the LOS points outward
         return s
 
+    def _watch(self, t: float, near: list[EllipseObstacle]):
+        """Hand the safety filter the other ellipses near the vessel (inflated by its margin)."""
+        cfg = self.config
+        self._guard_t = t
+        if cfg.barrier_rate <= 0.0:
+            self._guarded = []
+            return
+        active = self.plan.obstacle_id
+        self._guarded = [ob.inflated(cfg.barrier_margin_m) for ob in near if ob.id != active]
+
     # --- switching ------------------------------------------------------------------------
     def _switch(self, t, north, east, vel, target, ob: Optional[EllipseObstacle]):
         cfg = self.config
         prev_field = self._field is not None
         if prev_field:
-            d_prev, r_prev, _ = self.derivatives(north, east, t, vel, (0.0, 0.0))
+            d_prev, r_prev, _ = self.derivatives(north, east, t, vel)
         else:
             d_prev, r_prev = vel, (0.0, 0.0)
         if self.plan is not None and self.plan.obstacle_id is not None:
@@ -264,7 +284,7 @@ class Planner:
             if ob.id == self._released_id:
                 self._released_id = None
         self._blend = None
-        d_new, r_new, _ = self.derivatives(north, east, t, vel, (0.0, 0.0))
+        d_new, r_new, _ = self.derivatives(north, east, t, vel)
         t1 = t + cfg.transition_s
         self._blend = (QuinticBlend(t, t1, d_prev[0] - d_new[0], r_prev[0] - r_new[0]),
                        QuinticBlend(t, t1, d_prev[1] - d_new[1], r_prev[1] - r_new[1]))

@@ -1,14 +1,17 @@
-"""Plain value types shared by the core, the adapters and the simulators (SI units, NED)."""
+"""Plain value types shared by the core, the adapters and the simulators (SI units, NED).
+
+The per-step inputs (Pose, TargetState, EllipseObstacle) are named tuples: immutable, and
+cheap enough to build thousands of times a second on a Raspberry Pi.
+"""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import NamedTuple, Optional
 
 
-@dataclass(frozen=True)
-class Pose:
+class Pose(NamedTuple):
     """Measured vessel pose: north, east (m) and yaw (rad, clockwise from north)."""
 
     north: float
@@ -16,8 +19,7 @@ class Pose:
     yaw: float
 
 
-@dataclass(frozen=True)
-class TargetState:
+class TargetState(NamedTuple):
     """Target position (m) and velocity (m/s) in local NED."""
 
     north: float
@@ -26,8 +28,7 @@ class TargetState:
     ve: float = 0.0
 
 
-@dataclass(frozen=True)
-class EllipseObstacle:
+class EllipseObstacle(NamedTuple):
     """An obstacle enclosed by an ellipse (paper Eq. 9, Table I).
 
     `orientation` is the angle of the semi-major axis from north toward east (rad);
@@ -76,7 +77,7 @@ class ThrustCommand:
                                               self.port_cmd, self.starboard_cmd))
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Status:
     """What the Pilot decided on one step, for logs, telemetry and tests."""
 

@@ -27,6 +27,8 @@ class ThrusterCurve:
             raise ValueError("thruster curve points must increase strictly in command and force")
         if cmds[0] < -1.0 or cmds[-1] > 1.0:
             raise ValueError("thruster curve commands must lie in [-1, 1]")
+        object.__setattr__(self, "_cmds", tuple(cmds))
+        object.__setattr__(self, "_forces", tuple(forces))
 
     @staticmethod
     def linear(max_forward_n: float, max_reverse_n: float) -> "ThrusterCurve":
@@ -42,11 +44,11 @@ class ThrusterCurve:
 
     def force(self, command: float) -> float:
         """Force (N) produced by a normalised command (clipped to the curve's range)."""
-        return _interp(command, [c for c, _ in self.points], [f for _, f in self.points])
+        return _interp(command, self._cmds, self._forces)
 
     def command(self, force_n: float) -> float:
         """Normalised command that produces `force_n` (clipped to the curve's range)."""
-        return _interp(force_n, [f for _, f in self.points], [c for c, _ in self.points])
+        return _interp(force_n, self._forces, self._cmds)
 
 
 def _interp(x: float, xs: list, ys: list) -> float:
