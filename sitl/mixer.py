@@ -1,0 +1,186 @@
+"""ArduPilot Rover's path from RC input to servo PWM for a skid-steer boat, and PWM to force.
+
+Written from ArduPilot's behaviour (RC_Channel angle scaling with dead zone, Mode's pilot input
+with the skid-steer saturation rule, AP_MotorsUGV throttle slew, output_skid_steering with thrust
+asymmetry and MOT_STR_THR_MIX priority, throttle min/expo scaling, SRV_Channel angle-to-PWM):
+
+    steering, throttle in [-1, 1]  ->  left = throttle + steering, right = throttle - steering
+
+Servo functions: 73 ThrottleLeft, 74 ThrottleRight, 51..66 RCIN1..16 (pass-through of an RC
+input), 0 disabled (no pulses). The ESC of each propeller maps PWM to a normalised command
+(pwm - 1500) / 500 and the vessel's thruster curve maps that to newtons.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Optional
+
+THROTTLE_LEFT = 73
+THROTTLE_RIGHT = 74
+RCIN1 = 51
+RCIN16 = 66
+N_SERVOS = 8
+
+
+def rc_normalised(pwm: float, rmin: float, trim: float, rmax: float, dz: float = 0.0,
+                  reversed_: bool = False) -> float:
+    """An RC input as a centred control in [-1, 1], with a dead zone around trim."""
+    r = min(max(pwm, rmin), rmax)
+    hi, lo = trim + dz, trim - dz
+    sign = -1.0 if reversed_ else 1.0
+    if r > hi and rmax != hi:
+        return sign * (r - hi) / (rmax - hi)
+    if r < lo and lo != rmin:
+        return sign * (r - lo) / (lo - rmin)
+    return 0.0
+
+
+def skid_steer(steering: float, throttle: float, asymmetry: float = 1.0,
+               steer_throttle_mix: float = 0.5) -> tuple[float, float]:
+    """(left, right) motor outputs in [-1, 1] from steering and throttle in [-1, 1]."""
+    asym = max(asymmetry, 1.0)
+    lower = -1.0 / asym
+    best = (1.0 + lower) * 0.5                       # throttle with the widest steering range
+    st_range = (max(throttle, 0.0) - lower) if throttle < best else (1.0 - best)
+    steering = min(max(steering, -st_range), st_range)
+    throttle = min(max(throttle, lower), 1.0)
+    hi = throttle + abs(steering)
+    lo = throttle - abs(steering)
+    sat = max(hi, lo / lower)
+    if sat > 1.0:
+        mix = min(max(steer_throttle_mix, 0.0), 1.0)
+        fair = 1.0 / sat
+        if mix >= 0.5:                               # steering has priority
+            steering *= fair + (1.0 - fair) * (mix - 0.5) / 0.5
+            throttle = 1.0 - abs(steering) if throttle >= best else abs(steering) + lower
+        else:                                        # throttle has priority
+            throttle *= fair + (1.0 - fair) * (0.5 - mix) / 0.5
+            sign = 1.0 if steering > 0.0 else -1.0
+            steering = ((1.0 - throttle) if throttle >= best else (throttle - lower)) * sign
+    left, right = throttle + steering, throttle - steering
+    if left < 0.0:
+        left *= asym
+    if right < 0.0:
+        right *= asym
+    return left, right
+
+
+def scaled_throttle(t: float, thr_min_pct: float = 0.0, expo: float = 0.0) -> float:
+    """MOT_THR_MIN and MOT_THST_EXPO applied to a throttle in [-1, 1]."""
+    if t == 0.0:
+        return 0.0
+    if thr_min_pct > 0.0:
+        m = thr_min_pct / 100.0
+        t = math.copysign(m, t) + t * (1.0 - m)
+    if expo == 0.0 or not -1.0 <= expo <= 1.0:
+        return t
+    a = min(abs(t), 1.0)
+    return math.copysign(((expo - 1.0) + math.sqrt((1.0 - expo) ** 2 + 4.0 * expo * a)) / (2.0 * expo), t)
+
+
+def servo_pwm(value: float, smin: float, trim: float, smax: float, reversed_: bool = False) -> int:
+    """A centred output in [-1, 1] as servo PWM (µs) between SERVOn_MIN/TRIM/MAX."""
+    v = min(max(value, -1.0), 1.0)
+    if reversed_:
+        v = -v
+    pwm = trim + v * (smax - trim) if v >= 0.0 else trim + v * (trim - smin)
+    return int(round(pwm))
+
+
+def esc_command(pwm: float) -> float:
+    """Normalised propeller command of an ESC calibrated 1000-2000 µs; 0 without pulses."""
+    if pwm < 800:
+        return 0.0
+    return min(max((pwm - 1500.0) / 500.0, -1.0), 1.0)
+
+
+@dataclass
+class MixerState:
+    steering: float = 0.0          # after the pilot-input rules, [-1, 1]
+    throttle: float = 0.0
+    left: float = 0.0              # motor outputs, [-1, 1]
+    right: float = 0.0
+
+
+class RoverMixer:
+    """Stateful Rover output stage: parameters read through `param(name)` on every update."""
+
+    def __init__(self, param: Callable[[str], float]):
+        self.p = param
+        self.throttle_prev = 0.0
+        self.state = MixerState()
+
+    def reset(self):
+        self.throttle_prev = 0.0
+        self.state = MixerState()
+
+    def _slew(self, throttle: float, dt: float) -> float:
+        rate = self.p("MOT_SLEWRATE") / 100.0
+        if rate <= 0.0:
+            return throttle
+        step = rate * dt
+        return min(max(throttle, self.throttle_prev - step), self.throttle_prev + step)
+
+    def rc_input(self, channel: int, rc: Callable[[int], Optional[int]]) -> float:
+        pwm = rc(channel)
+        if pwm is None:
+            return 0.0
+        n = channel
+        return rc_normalised(pwm, self.p(f"RC{n}_MIN"), self.p(f"RC{n}_TRIM"), self.p(f"RC{n}_MAX"),
+                             self.p(f"RC{n}_DZ"), bool(self.p(f"RC{n}_REVERSED")))
+
+    def pilot(self, rc: Callable[[int], Optional[int]], dt: float) -> tuple[float, float]:
+        """MANUAL-mode steering and throttle from the RC inputs (None = no input: neutral)."""
+        st_ch, th_ch = int(self.p("RCMAP_ROLL")), int(self.p("RCMAP_THROTTLE"))
+        if rc(st_ch) is None and rc(th_ch) is None:
+            return 0.0, 0.0                          # radio failsafe: centred, zero throttle
+        steering = self.rc_input(st_ch, rc)
+        throttle = self.rc_input(th_ch, rc)
+        sat = abs(steering) + abs(throttle)
+        if sat > 1.0:                                # skid steer: scale both back together
+            steering, throttle = steering / sat, throttle / sat
+        limited = self._slew(throttle, dt)
+        if (throttle < 0.0) != (limited < 0.0) and int(self.p("PILOT_STEER_TYPE")) in (0, 1):
+            steering = -steering
+        return steering, limited
+
+    def output(self, armed: bool, steering: float, throttle: float, dt: float) -> MixerState:
+        """Motor outputs for steering and throttle demands (throttle slew-limited here)."""
+        if not armed:
+            throttle = 0.0
+        tmax = self.p("MOT_THR_MAX") / 100.0
+        throttle = min(max(throttle, -tmax), tmax)
+        throttle = self._slew(throttle, dt)
+        self.throttle_prev = throttle
+        steering = min(max(steering, -1.0), 1.0)
+        if not armed:
+            self.state = MixerState(steering, 0.0, 0.0, 0.0)
+            return self.state
+        left, right = skid_steer(steering, throttle, self.p("MOT_THST_ASYM"), self.p("MOT_STR_THR_MIX"))
+        thr_min, expo = self.p("MOT_THR_MIN"), self.p("MOT_THST_EXPO")
+        self.state = MixerState(steering, throttle, scaled_throttle(left, thr_min, expo),
+                                scaled_throttle(right, thr_min, expo))
+        return self.state
+
+    def servo_outputs(self, armed: bool, rc: Callable[[int], Optional[int]]) -> list[int]:
+        """PWM of SERVO1..8 from the last `output` and the RC inputs (pass-through functions)."""
+        out = []
+        st = self.state
+        safe_zero = bool(self.p("MOT_SAFE_DISARM"))
+        for n in range(1, N_SERVOS + 1):
+            fn = int(self.p(f"SERVO{n}_FUNCTION"))
+            smin, trim, smax = self.p(f"SERVO{n}_MIN"), self.p(f"SERVO{n}_TRIM"), self.p(f"SERVO{n}_MAX")
+            rev = bool(self.p(f"SERVO{n}_REVERSED"))
+            if fn in (THROTTLE_LEFT, THROTTLE_RIGHT):
+                if not armed:
+                    out.append(0 if safe_zero else int(trim))
+                else:
+                    out.append(servo_pwm(st.left if fn == THROTTLE_LEFT else st.right, smin, trim, smax, rev))
+            elif RCIN1 <= fn <= RCIN16:
+                pwm = rc(fn - RCIN1 + 1) if armed else None
+                out.append(int(trim) if pwm is None else int(min(max(pwm, smin), smax)))
+            else:
+                out.append(0)
+        return out

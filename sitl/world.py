@@ -1,0 +1,82 @@
+"""The simulated world: the plant (its own truth), disturbances, moving obstacles, the target,
+scheduled propeller failure and the ground-truth recorder. Advanced in whole control periods,
+integrated at the plant rate; simulated time is an integer count of microseconds."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from usv_companion.core.types import EllipseObstacle, TargetState
+from usv_companion.scenario import Scenario, obstacles_at
+from usv_companion.simulate import plant_for
+
+from .config import SitlConfig
+from .disturbances import Disturbances
+from .faults import FaultSchedule
+from .truth import TruthRecorder
+
+
+class World:
+    def __init__(self, scenario: Scenario, cfg: SitlConfig, seed: int):
+        self.scenario, self.cfg, self.seed = scenario, cfg, seed
+        seq = np.random.SeedSequence(seed)
+        self.rng_dist, self.rng_sensor, self.rng_range, self.rng_link = (
+            np.random.default_rng(s) for s in seq.spawn(4))
+        self.plant = plant_for(scenario)
+        self.vessel = scenario.pilot.vessel
+        self.dt_us = int(round(1e6 / cfg.plant_rate_hz))
+        self.period_us = int(round(scenario.simulation.control_period_s * 1e6))
+        self.steps_per_period = self.period_us // self.dt_us
+        self.t_us = 0
+        self.dist = Disturbances(cfg.current, cfg.wind, cfg.waves, self.rng_dist)
+        self.schedule = FaultSchedule(cfg.faults)
+        self.failed_param = 0            # SIM_PROP_FAIL bits: 1 port, 2 starboard
+        self.port_cmd_n = self.stbd_cmd_n = 0.0
+        self.truth = TruthRecorder(scenario.name, seed, scenario.obstacles, self.vessel.length_m,
+                                   self.vessel.beam_m, scenario.simulation.catch_radius_m,
+                                   cfg.truth_decimation_s)
+        self._failure_logged = False
+        self._observe()
+
+    @property
+    def t(self) -> float:
+        return self.t_us * 1e-6
+
+    def obstacles(self) -> list[EllipseObstacle]:
+        return obstacles_at(self.scenario.obstacles, self.t)
+
+    def target(self) -> TargetState:
+        return self.scenario.target.state(self.t)
+
+    def ground_velocity(self) -> tuple[float, float]:
+        return self.plant.ground_velocity()
+
+    def _apply_failures(self):
+        sched = self.schedule.failed_propeller(self.t)
+        port = bool(self.failed_param & 1) or sched == "port"
+        stbd = bool(self.failed_param & 2) or sched == "starboard"
+        if (port or stbd) and not self._failure_logged:
+            self._failure_logged = True
+            self.truth.event(self.t_us, "propeller_failed", port=port, starboard=stbd)
+        self.plant.port_failed, self.plant.starboard_failed = port, stbd
+
+    def advance(self, port_cmd_n: float, stbd_cmd_n: float) -> None:
+        """One control period with the given propeller force demands held constant."""
+        self.port_cmd_n, self.stbd_cmd_n = port_cmd_n, stbd_cmd_n
+        dt = self.dt_us * 1e-6
+        for _ in range(self.steps_per_period):
+            self._apply_failures()
+            self.dist.step(dt)
+            force = self.dist.body_force(self.plant.state[2])
+            self.plant.step(dt, port_cmd_n, stbd_cmd_n, force, self.dist.current())
+            self.t_us += self.dt_us
+            if not all(math.isfinite(v) for v in self.plant.state):
+                raise FloatingPointError(f"plant state became non-finite at t={self.t:.3f}s")
+            self._observe()
+
+    def _observe(self):
+        tg = self.target()
+        self.truth.observe(self.t_us, self.plant.state, self.plant.port_n, self.plant.starboard_n,
+                           self.obstacles(), (tg.north, tg.east))
