@@ -3,7 +3,9 @@
     command, status = pilot.step(t, pose, target, obstacles)
 
 `t` is vehicle time (s, strictly increasing), `pose` the measured pose, `target` the target's
-position and velocity, `obstacles` the ellipses known at t (uninflated). No I/O, no clock.
+position and velocity (None: idle, zero thrust), `obstacles` the ellipses known at t
+(uninflated; a sequence or an ObstacleSet). No I/O, no clock. Non-finite inputs and time going
+backwards raise ValueError before any state changes; the same t again returns the last answer.
 """
 
 from __future__ import annotations
@@ -45,6 +47,8 @@ class Pilot:
              obstacles: Sequence[EllipseObstacle] = ()) -> tuple[ThrustCommand, Status]:
         _require_finite("t", t)
         _require_finite("pose", pose.north, pose.east, pose.yaw)
+        if target is not None:
+            _require_finite("target", target.north, target.east, target.vn, target.ve)
         if self._t is not None and t <= self._t:
             if self._last is not None and t == self._t:
                 return self._last
@@ -55,7 +59,6 @@ class Pilot:
         n, e, yaw, vx, vy, w, cn, ce = est
         if target is None:
             return self._idle(t, est)
-        _require_finite("target", target.north, target.east, target.vn, target.ve)
         c, s = math.cos(yaw), math.sin(yaw)
         vel = (vx * c - vy * s + cn, vx * s + vy * c + ce)
 

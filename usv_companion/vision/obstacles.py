@@ -63,16 +63,20 @@ def _from_shape(cn: float, ce: float, cov: np.ndarray) -> tuple[float, float, fl
 
 
 def moments_ellipse(contour_ne: np.ndarray) -> EllipseFit:
-    """The second-moment ellipse of a closed contour (N, 2), scaled to enclose all its points."""
+    """The second-moment ellipse of a contour's convex hull (N, 2), scaled to enclose every point.
+
+    The hull, not the contour: a bite taken out of the outline (a boat lying over the edge)
+    does not shift the centre or tilt the axes."""
     pts = np.asarray(contour_ne, dtype=np.float64).reshape(-1, 2)
-    m = cv2.moments(pts.astype(np.float32).reshape(-1, 1, 2))
+    hull = cv2.convexHull(pts.astype(np.float32)).reshape(-1, 2).astype(np.float64) if len(pts) >= 3 else pts
+    m = cv2.moments(hull.astype(np.float32).reshape(-1, 1, 2))
     if abs(m["m00"]) > 1e-12:
         cn, ce = m["m10"] / m["m00"], m["m01"] / m["m00"]
         cov = np.array([[m["mu20"], m["mu11"]], [m["mu11"], m["mu02"]]]) / m["m00"]
     else:                                   # a degenerate (sliver) contour: use the points
         cn, ce = pts.mean(axis=0)
         cov = np.cov(pts.T) if len(pts) > 1 else np.eye(2) * 1e-12
-    return _scaled_to_enclose(pts, cn, ce, cov)
+    return _scaled_to_enclose(hull if len(hull) else pts, cn, ce, cov)
 
 
 def _scaled_to_enclose(pts: np.ndarray, cn: float, ce: float, cov: np.ndarray) -> EllipseFit:
@@ -86,7 +90,7 @@ def _scaled_to_enclose(pts: np.ndarray, cn: float, ce: float, cov: np.ndarray) -
     return EllipseFit(float(cn), float(ce), k * math.sqrt(va), k * math.sqrt(vb), theta)
 
 
-def minimal_ellipse(points_ne: np.ndarray, tol: float = 1e-7, max_iter: int = 2000) -> EllipseFit:
+def minimal_ellipse(points_ne: np.ndarray, tol: float = 1e-5, max_iter: int = 1000) -> EllipseFit:
     """The minimum-area ellipse enclosing points (N, 2) (Khachiyan), scaled to enclose exactly."""
     pts = np.asarray(points_ne, dtype=np.float64).reshape(-1, 2)
     if len(pts) >= 3:

@@ -13,7 +13,7 @@ class QualityConfig:
     min_mean_level: float = 20.0          # mean grey level below this: "dark"
     max_saturated_fraction: float = 0.25  # share of pixels >= 250: above this, "saturated"
     min_sharpness: float = 0.06           # edge sharpness below this: "blurred" (0 disables)
-    thumbnail_width_px: int = 160
+    thumbnail_width_px: int = 320
 
 
 @dataclass(frozen=True)

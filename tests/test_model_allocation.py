@@ -1,0 +1,57 @@
+"""Vessel model (Eq. 26, signed powers), allocation with yaw priority, thruster curves."""
+
+import math
+
+import numpy as np
+import pytest
+
+from usv_companion.core.allocation import allocate
+from usv_companion.core.model import PAPER_MODEL, body_accelerations, forces_to_wrench, spow
+from usv_companion.core.vessel import ThrusterCurve
+
+
+def test_signed_powers_make_the_model_port_starboard_symmetric():
+    assert spow(-0.3, 1.5) == -spow(0.3, 1.5)
+    a = body_accelerations(PAPER_MODEL, 0.4, 0.1, 0.2, 1.0, 0.05)
+    b = body_accelerations(PAPER_MODEL, 0.4, -0.1, -0.2, 1.0, -0.05)   # mirrored: vy, w, T flip
+    assert b == pytest.approx((a[0], -a[1], -a[2]))
+    # reversing is damped, not amplified (the paper's v_x^alpha breaks for v_x < 0)
+    assert body_accelerations(PAPER_MODEL, -0.5, 0.0, 0.0, 0.0, 0.0)[0] > 0
+
+
+def test_port_propeller_turns_the_bow_to_starboard_in_ned():
+    f, T = forces_to_wrench(1.0, 0.0, 0.07)
+    assert f == 1.0 and T == pytest.approx(0.035)
+    assert body_accelerations(PAPER_MODEL, 0.0, 0.0, 0.0, f, T)[2] > 0   # yaw rate grows: clockwise
+
+
+def test_allocation_respects_limits_and_gives_yaw_priority():
+    rng = np.random.default_rng(5)
+    B, F, R = 0.07, 2.2, 1.0
+    for _ in range(2000):
+        f, T = rng.uniform(-6, 6), rng.uniform(-0.3, 0.3)
+        al = allocate(f, T, B, F, R)
+        assert -R - 1e-12 <= al.port_n <= F + 1e-12 and -R - 1e-12 <= al.starboard_n <= F + 1e-12
+        got_f, got_T = forces_to_wrench(al.port_n, al.starboard_n, B)
+        if abs(T) <= (F + R) * B / 2:
+            assert got_T == pytest.approx(T)                   # yaw first
+        feasible = abs(2 * T / B) <= F + R and -2 * R + abs(2 * T / B) <= f <= 2 * F - abs(2 * T / B)
+        if feasible:
+            assert got_f == pytest.approx(f) and not al.saturated
+        else:
+            assert al.saturated
+
+
+def test_wrench_limits_apply_before_the_propellers():
+    al = allocate(2.0, 0.1, 0.07, 0.6, 0.6, max_surge_n=0.59, max_moment_nm=0.042)
+    f, T = forces_to_wrench(al.port_n, al.starboard_n, 0.07)
+    assert T == pytest.approx(0.042) and f <= 0.59 + 1e-12 and al.saturated
+
+
+def test_thruster_curve_round_trips_and_clips():
+    curve = ThrusterCurve(((-1.0, -1.5), (-0.1, 0.0), (0.1, 0.0 + 1e-9), (0.6, 1.2), (1.0, 2.2)))
+    for c in (-0.8, 0.3, 0.9):
+        assert curve.command(curve.force(c)) == pytest.approx(c)
+    assert curve.force(3.0) == 2.2 and curve.command(-10.0) == -1.0
+    with pytest.raises(ValueError):
+        ThrusterCurve(((0.0, 0.0), (0.5, -1.0)))

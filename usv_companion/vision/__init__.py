@@ -1,0 +1,19 @@
+"""Camera tracker: overhead-camera frames to vessel pose, target and ellipse obstacles (OpenCV).
+
+Typical use::
+
+    from usv_companion.vision import Tracker, open_source, TrackerThread
+    tracker = Tracker.from_yaml("mission.yaml", key="camera")
+    thread = TrackerThread(open_source("http://127.0.0.1:8080/stream.mjpg"), tracker).start()
+    obs = thread.latest()          # Observation(timestamp, pose, target, obstacles, flags) or None
+"""
+
+from .calibration import Calibration, calibrate_from_leds
+from .colour import DEFAULT_COLOURS, HsvRange
+from .settings import (BodyConfig, CameraConfig, ObstacleConfig, SourceConfig, TrackerConfig,
+                       camera_config_from, load_camera_config, tracker_config_from)
+from .tracker import Observation, Tracker
+
+__all__ = ["Calibration", "calibrate_from_leds", "DEFAULT_COLOURS", "HsvRange", "BodyConfig",
+           "CameraConfig", "ObstacleConfig", "SourceConfig", "TrackerConfig", "camera_config_from",
+           "load_camera_config", "tracker_config_from", "Observation", "Tracker"]
