@@ -162,3 +162,23 @@ def test_vectorised_scan_agrees_with_the_loop():
         h2, c2, n2 = p._scan_vectorised(n, e, tgt, ObstacleSet(obs), obs[k + 1].id)
         assert [(o.id, pytest.approx(s)) for o, s in h1] == [(o.id, s) for o, s in h2]
         assert c1 == c2 and sorted(o.id for o in n1) == sorted(o.id for o in n2)
+
+
+def test_a_vessel_inside_the_active_ellipse_steers_out_at_the_barrier_rate():
+    ob = EllipseObstacle(1, 10.0, 0.0, 2.0, 1.0)
+    p = Planner(PlannerConfig(barrier_rate=2.0))
+    p.update(0.0, 0.0, 0.0, (0.0, 0.0), TARGET, [ob])
+    assert p.plan.obstacle_id == 1
+    p.update(0.1, 9.0, 0.5, (0.0, 0.0), TargetState(-20.0, 0.0), [ob])   # pushed inside
+    for n, e in ((9.0, 0.5), (10.5, -0.4), (11.2, 0.1)):
+        ell = level(ob, n, e)
+        vn, ve = p.desired(n, e, 5.0)
+        h = 1e-6
+        rate = (level(ob, n + vn * h, e + ve * h) - level(ob, n - vn * h, e - ve * h)) / (2 * h)
+        assert ell < 0 and rate >= 2.0 * -ell - 1e-6
+    literal = Planner(PlannerConfig(barrier_rate=0.0))
+    literal.update(0.0, 0.0, 0.0, (0.0, 0.0), TARGET, [ob])
+    vn, ve = literal.desired(9.0, 0.5, 5.0)
+    h = 1e-6
+    slow = (level(ob, 9.0 + vn * h, 0.5 + ve * h) - level(ob, 9.0 - vn * h, 0.5 - ve * h)) / (2 * h)
+    assert 0 < slow < 0.2                         # the paper's field alone drifts out slowly

@@ -10,7 +10,8 @@ Safety filter (not in the paper): each field sees one obstacle, so on the way to
 cycle the desired path may cut through an obstacle it has just left or passes close by. For
 every other ellipse within `barrier_range_m`, the desired velocity is corrected minimally along
 the ellipse's gradient so that d ell/dt >= -barrier_rate * ell (a control barrier function; near
-the boundary this limits the approach speed to barrier_rate times the distance). Set
+the boundary this limits the approach speed to barrier_rate times the distance). The active
+ellipse is filtered only from inside, so a vessel pushed into it steers out at that rate. Set
 barrier_rate to 0 to follow the paper literally.
 
 Hysteresis, so that pose noise does not make the plan flicker (NOTES.md):
@@ -79,7 +80,7 @@ class Planner:
         self._blend: tuple[QuinticBlend, QuinticBlend] | None = None
         self._last_switch_t = -math.inf
         self._released_id: Optional[int] = None
-        self._guarded: list[EllipseObstacle] = []
+        self._guarded: list[tuple[EllipseObstacle, bool]] = []
         self._guard_t = 0.0
 
     # --- the field in force ---------------------------------------------------------------
@@ -102,7 +103,7 @@ class Planner:
         """Minimal correction keeping d ell/dt >= -gamma ell for each nearby other ellipse."""
         gamma = self.config.barrier_rate
         dt = t - self._guard_t
-        for ob in self._guarded:
+        for ob, inside_only in self._guarded:
             x1 = north - (ob.north + ob.vn * dt)
             x2 = east - (ob.east + ob.ve * dt)
             phi = ob.orientation + ob.turn_rate * dt
@@ -110,14 +111,16 @@ class Planner:
             u = (c * x1 + s * x2) / ob.a
             v = (-s * x1 + c * x2) / ob.b
             ell = u * u + v * v - 1.0
+            if inside_only and ell >= 0.0:
+                continue
             gu, gv = 2.0 * u / ob.a, 2.0 * v / ob.b           # gradient in the ellipse frame
             gn, ge = c * gu - s * gv, s * gu + c * gv
             rn = vn - ob.vn + ob.turn_rate * x2                 # velocity relative to the
             re = ve - ob.ve - ob.turn_rate * x1                 # moving, rotating ellipse
             rate = gn * rn + ge * re
             deficit = -gamma * ell - rate
-            if deficit > 0.0:
-                g2 = gn * gn + ge * ge
+            g2 = gn * gn + ge * ge
+            if deficit > 0.0 and g2 > 1e-12:
                 vn += deficit * gn / g2
                 ve += deficit * ge / g2
         return vn, ve
@@ -172,7 +175,7 @@ class Planner:
 
         if self.plan is None:
             self._switch(t, north, east, vel, target, best_ob)
-            self._watch(t, near)
+            self._watch(t, near, best_ob)
             return True
 
         want = None   # an obstacle, "target", or None to keep the current plan
@@ -187,14 +190,15 @@ class Planner:
             urgent = want is best_ob and best_entry < cfg.urgent_distance_m
             if t - self._last_switch_t >= cfg.dwell_s or urgent:
                 self._switch(t, north, east, vel, target, None if want == "target" else want)
-                self._watch(t, near)
+                self._watch(t, near + ([cur_ob] if cur_ob is not None else []),
+                            None if want == "target" else want)
                 return True
         # keep the current plan, following the newest measurement of its obstacle or target
         if cur_ob is not None:
             self._refresh(t, cur_ob)
         elif self.plan.kind == "target":
             self._refresh_target(t, target)
-        self._watch(t, near)
+        self._watch(t, near, cur_ob)
         return False
 
     def _scan(self, north, east, target, obstacles, current):
@@ -250,15 +254,19 @@ class Planner:
                 return None                   # inside, but the LOS points outward
         return s
 
-    def _watch(self, t: float, near: list[EllipseObstacle]):
-        """Hand the safety filter the other ellipses near the vessel (inflated by its margin)."""
+    def _watch(self, t: float, near: list[EllipseObstacle], active: Optional[EllipseObstacle]):
+        """Hand the safety filter the other ellipses near the vessel (inflated by its margin),
+        and the active one, which it acts on only from inside (to steer out faster than the
+        limit-cycle field's own outward drift, Remark 4)."""
         cfg = self.config
         self._guard_t = t
         if cfg.barrier_rate <= 0.0:
             self._guarded = []
             return
-        active = self.plan.obstacle_id
-        self._guarded = [ob.inflated(cfg.barrier_margin_m) for ob in near if ob.id != active]
+        active_id = self.plan.obstacle_id
+        self._guarded = [(ob.inflated(cfg.barrier_margin_m), False) for ob in near if ob.id != active_id]
+        if active is not None and active.id == active_id:
+            self._guarded.append((active, True))
 
     # --- switching ------------------------------------------------------------------------
     def _switch(self, t, north, east, vel, target, ob: Optional[EllipseObstacle]):
