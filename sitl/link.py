@@ -41,6 +41,7 @@ def _hostport(s: str, device: str) -> tuple[str, int]:
 
 class Transport:
     stream = False                   # byte stream (TCP, serial) rather than datagrams
+    new_client = False               # a new peer appeared (greet it with a heartbeat)
 
     def fileno(self) -> int:
         raise NotImplementedError
@@ -113,6 +114,9 @@ class UdpIn(UdpOut):
                 return out
             except OSError:
                 return out
+            if addr != self.addr:
+                self.new_client = True
+                log.info("udp peer %s:%d", *addr[:2])
             self.addr = addr
             out.append(data)
 

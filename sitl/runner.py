@@ -212,7 +212,13 @@ class Runner:
             if id(ep) in seen:
                 continue
             seen.add(id(ep))
-            for msg in ep.receive():
+            msgs = ep.receive()
+            if ep.transport.new_client:
+                ep.transport.new_client = False
+                for m in telemetry.heartbeat(self.snapshot):
+                    ep.send(m, self.world.t_us)
+                ep.flush(self.world.t_us)
+            for msg in msgs:
                 if ep.in_impair.active and msg.get_type() != "BAD_DATA":
                     if not ep.in_impair.offer(msg, self.world.t_us):
                         continue

@@ -118,8 +118,8 @@ class TruthRecorder:
             self.next_row_us += self.decim_us
             self.rows.append([t, n, e, yaw, state[3], state[4], state[5], port_n, stbd_n])
 
-    def event(self, t_us: int, name: str, **info):
-        self.events.append({"t_s": t_us * 1e-6, "event": name, **info})
+    def event(self, t_us: int, kind: str, **info):
+        self.events.append({"t_s": t_us * 1e-6, "event": kind, **info})
 
     def summary(self) -> dict:
         return {

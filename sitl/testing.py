@@ -1,0 +1,138 @@
+"""Test harness: run usv-sitl as a child process and talk to it over UDP with pymavlink.
+
+    with SitlProcess(scenario_path, lockstep=True) as sim:
+        sim.wait("HEARTBEAT")
+        sim.command(400, 1)           # arm
+
+Waits poll with a bounded deadline; nothing here sleeps to synchronise. The child is killed
+when the context exits (SIGTERM first, so it writes its truth file).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Callable, Optional
+
+from usv_companion.mavlink import connect
+from usv_companion.mavlink import dialect as d
+from usv_companion.mavlink import messages as mm
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def free_udp_port() -> int:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+class SitlProcess:
+    def __init__(self, scenario: str | os.PathLike, lockstep: bool = True, speedup: Optional[float] = None,
+                 truth: Optional[str | os.PathLike] = None, seed: Optional[int] = None,
+                 extra: tuple[str, ...] = (), env: Optional[dict] = None, sysid: int = 255,
+                 lockstep_timeout: float = 0.0):
+        self.port = free_udp_port()
+        self.truth = Path(truth) if truth else None
+        cmd = [sys.executable, "-m", "sitl.cli", str(scenario), "--out", f"udpin:127.0.0.1:{self.port}", "-q"]
+        if lockstep:
+            cmd += ["--lockstep", "--lockstep-timeout", str(lockstep_timeout)]
+        elif speedup is not None:
+            cmd += ["--speedup", str(speedup)]
+        if truth:
+            cmd += ["--truth", str(truth)]
+        if seed is not None:
+            cmd += ["--seed", str(seed)]
+        cmd += list(extra)
+        full_env = dict(os.environ)
+        full_env["PYTHONPATH"] = str(ROOT) + os.pathsep + full_env.get("PYTHONPATH", "")
+        full_env.update(env or {})
+        self.proc = subprocess.Popen(cmd, cwd=str(ROOT), env=full_env, stdout=subprocess.PIPE,
+                                     stderr=subprocess.PIPE, text=True)
+        self.sysid = sysid
+        self.conn = connect(f"udpout:127.0.0.1:{self.port}", source_system=sysid, source_component=190)
+        self.stderr = ""
+
+    # --- lifecycle ----------------------------------------------------------------------
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.stop()
+
+    def stop(self, timeout: float = 10.0) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(5)
+        try:
+            _, self.stderr = self.proc.communicate(timeout=5)
+        except (ValueError, subprocess.TimeoutExpired):
+            pass
+        self.conn.close()
+        return self.proc.returncode
+
+    def read_truth(self) -> dict:
+        return json.loads(self.truth.read_text())
+
+    # --- messaging ----------------------------------------------------------------------
+    def connect(self, timeout: float = 15.0):
+        """Say hello until the vehicle's heartbeat comes back."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"usv-sitl exited early: {self.proc.communicate()[1]}")
+            self.conn.mav.heartbeat_send(d.MAV_TYPE_GCS, d.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            m = self.conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.3)
+            if m is not None and m.get_srcSystem() == 1:
+                return m
+        raise TimeoutError("no heartbeat from usv-sitl")
+
+    def wait(self, mtype, pred: Optional[Callable] = None, timeout: float = 5.0):
+        deadline = time.monotonic() + timeout
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise TimeoutError(f"no {mtype} within {timeout} s")
+            m = self.conn.recv_match(type=mtype, blocking=True, timeout=min(left, 0.5))
+            if m is not None and (pred is None or pred(m)):
+                return m
+
+    def latest(self, mtype: str):
+        """The last message of a type seen so far (pymavlink keeps one per type)."""
+        return self.conn.messages.get(mtype)
+
+    def drain(self):
+        while self.conn.recv_match(blocking=False) is not None:
+            pass
+
+    def command(self, cmd: int, *params: float, timeout: float = 5.0):
+        p = list(params) + [0.0] * (7 - len(params))
+        self.conn.mav.command_long_send(1, 1, cmd, 0, *p)
+        return self.wait("COMMAND_ACK", lambda m: m.command == cmd, timeout)
+
+    def send(self, msg):
+        self.conn.mav.send(msg)
+
+    def rc(self, channels: dict[int, int]):
+        self.send(mm.rc_override(channels, 1, 1))
+
+    def step(self, msg, pose_type: str = "LOCAL_POSITION_NED", timeout: float = 5.0):
+        """Lockstep: send a thruster command and wait for the pose of the next period."""
+        last = getattr(self, "_last_pose_ms", -1)
+        stamp = (lambda m: m.time_boot_ms) if pose_type != "SERVO_OUTPUT_RAW" else (lambda m: m.time_usec // 1000)
+        self.send(msg)
+        m = self.wait(pose_type, lambda m: stamp(m) > last, timeout)
+        self._last_pose_ms = stamp(m)
+        return m
