@@ -58,6 +58,8 @@ class Disturbances:
         self._phase = list(rng.uniform(0.0, 2.0 * math.pi, k))
         self._amp = 1.0 / math.sqrt(k / 2.0)      # unit std of the sum
         self.gust = 0.0
+        self._wind_ned = (0.0, 0.0)
+        self._ned = (0.0, 0.0)
 
     def set_current_variation(self, sigma: float):
         for gm in self._cur:
@@ -67,36 +69,40 @@ class Disturbances:
         self._gust.sigma = sigma
 
     def step(self, dt: float):
-        """Advance the random processes by dt."""
+        """Advance the random processes by dt and evaluate the forces for the new time."""
         self.t += dt
         self._cur[0].step(dt)
         self._cur[1].step(dt)
         self.gust = self._gust.step(dt)
+        fw = self.wind_force + self.gust
+        toward = self.wind_from + math.pi
+        self._wind_ned = (fw * math.cos(toward), fw * math.sin(toward))
+        fn, fe = self._wind_ned
+        if self.wave_force or self.wave_var:
+            t, cos = self.t, math.cos
+            irregular = 0.0
+            for w, p in zip(self._w, self._phase):
+                irregular += cos(w * t + p)
+            fv = self.wave_force + self.wave_var * self._amp * irregular
+            fn += fv * math.cos(self.wave_toward)
+            fe += fv * math.sin(self.wave_toward)
+        self._ned = (fn, fe)
 
     def current(self) -> tuple[float, float]:
         return self.current_n + self._cur[0].x, self.current_e + self._cur[1].x
 
     def force_ned(self) -> tuple[float, float]:
-        """Wind plus wave force in NED (N)."""
-        fw = self.wind_force + self.gust
-        toward = self.wind_from + math.pi
-        fn, fe = fw * math.cos(toward), fw * math.sin(toward)
-        if self.wave_force or self.wave_var:
-            irregular = self._amp * sum(math.cos(w * self.t + p) for w, p in zip(self._w, self._phase))
-            fv = self.wave_force + self.wave_var * irregular
-            fn += fv * math.cos(self.wave_toward)
-            fe += fv * math.sin(self.wave_toward)
-        return fn, fe
+        """Wind plus wave force in NED (N) at the time of the last `step`."""
+        return self._ned
 
     def body_force(self, yaw: float) -> tuple[float, float, float]:
-        fn, fe = self.force_ned()
+        """(surge N, sway N, yaw N m) on a hull heading `yaw`."""
+        fn, fe = self._ned
         if fn == 0.0 and fe == 0.0:
             return 0.0, 0.0, 0.0
         c, s = math.cos(yaw), math.sin(yaw)
         fx, fy = fn * c + fe * s, -fn * s + fe * c
-        wind_sway = 0.0
-        if self.yaw_arm and (self.wind_force or self.gust):
-            fw = self.wind_force + self.gust
-            toward = self.wind_from + math.pi
-            wind_sway = -fw * math.cos(toward) * s + fw * math.sin(toward) * c
-        return fx, fy, self.yaw_arm * wind_sway
+        if not self.yaw_arm:
+            return fx, fy, 0.0
+        wn, we = self._wind_ned
+        return fx, fy, self.yaw_arm * (-wn * s + we * c)

@@ -107,10 +107,22 @@ class MixerState:
 class RoverMixer:
     """Stateful Rover output stage: parameters read through `param(name)` on every update."""
 
-    def __init__(self, param: Callable[[str], float]):
+    def __init__(self, param: Callable[[str], float], version: Callable[[], int] = lambda: 0):
         self.p = param
+        self.version = version
         self.throttle_prev = 0.0
         self.state = MixerState()
+        self._servo_cfg: list = []
+        self._servo_ver = None
+
+    def _servos(self) -> list:
+        v = self.version()
+        if v != self._servo_ver or not self._servo_cfg:
+            self._servo_ver = v
+            self._servo_cfg = [(int(self.p(f"SERVO{n}_FUNCTION")), self.p(f"SERVO{n}_MIN"),
+                                self.p(f"SERVO{n}_TRIM"), self.p(f"SERVO{n}_MAX"),
+                                bool(self.p(f"SERVO{n}_REVERSED"))) for n in range(1, N_SERVOS + 1)]
+        return self._servo_cfg
 
     def reset(self):
         self.throttle_prev = 0.0
@@ -169,10 +181,7 @@ class RoverMixer:
         out = []
         st = self.state
         safe_zero = bool(self.p("MOT_SAFE_DISARM"))
-        for n in range(1, N_SERVOS + 1):
-            fn = int(self.p(f"SERVO{n}_FUNCTION"))
-            smin, trim, smax = self.p(f"SERVO{n}_MIN"), self.p(f"SERVO{n}_TRIM"), self.p(f"SERVO{n}_MAX")
-            rev = bool(self.p(f"SERVO{n}_REVERSED"))
+        for fn, smin, trim, smax, rev in self._servos():
             if fn in (THROTTLE_LEFT, THROTTLE_RIGHT):
                 if not armed:
                     out.append(0 if safe_zero else int(trim))

@@ -114,6 +114,7 @@ class ParamTable:
         self._list = params if params is not None else default_params()
         self._by_name = {p.name: p for p in self._list}
         self.listeners: list[Callable[[str, float], None]] = []
+        self.version = 0                 # incremented on every change (for caches)
 
     def __len__(self) -> int:
         return len(self._list)
@@ -147,6 +148,7 @@ class ParamTable:
         if not p.minimum <= value <= p.maximum:
             raise ParamError(f"{name}: {value} outside {p.minimum}..{p.maximum}")
         p.value = float(value)
+        self.version += 1
         for fn in self.listeners:
             fn(name, p.value)
         return p

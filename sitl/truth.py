@@ -81,7 +81,10 @@ class TruthRecorder:
         self.t = 0.0
 
     def observe(self, t_us: int, state: tuple, port_n: float, stbd_n: float,
-                obstacles: list[EllipseObstacle], target: tuple[float, float]):
+                obstacles: tuple[EllipseObstacle, ...], target: tuple[float, float],
+                clearance: bool = True):
+        """Record one plant step. `obstacles` are the initial ellipses (moved here to time t);
+        the exact clearance is evaluated only when `clearance` (once per control period)."""
         t = t_us * 1e-6
         self.t = t
         n, e, yaw = state[0], state[1], state[2]
@@ -89,21 +92,26 @@ class TruthRecorder:
             self.path_length += math.hypot(n - self._last_pos[0], e - self._last_pos[1])
         self._last_pos = (n, e)
         self.peak_force = max(self.peak_force, abs(port_n), abs(stbd_n))
-        for ob in obstacles:
-            rough = math.hypot(n - ob.north, e - ob.east) - ob.a      # <= true distance
-            best, _ = self.min_clear[ob.id]
-            if rough < best:
+        for ob0 in obstacles:
+            rough = math.hypot(n - ob0.north - ob0.vn * t, e - ob0.east - ob0.ve * t) - ob0.a
+            best, _ = self.min_clear[ob0.id]
+            near_hull = rough < self.half_diag
+            if not near_hull and not (clearance and rough < best):
+                if self._hull_contact[ob0.id] is not None:
+                    self._hull_contact[ob0.id]["end_s"] = t
+                    self._hull_contact[ob0.id] = None
+                continue
+            ob = ob0.at(t)
+            if clearance and rough < best:
                 d = signed_distance(ob, n, e)
                 if d < best:
                     self.min_clear[ob.id] = (d, t)
                 inside = d < 0.0
-            else:
-                inside = False
-            if inside != self._centre_inside[ob.id]:
-                self._centre_inside[ob.id] = inside
-                if inside:
-                    self.events.append({"t_s": t, "event": "centre_inside", "obstacle_id": ob.id})
-            hit = rough < self.half_diag and hull_hits_ellipse(ob, n, e, yaw, self.length, self.beam)
+                if inside != self._centre_inside[ob.id]:
+                    self._centre_inside[ob.id] = inside
+                    if inside:
+                        self.events.append({"t_s": t, "event": "centre_inside", "obstacle_id": ob.id})
+            hit = near_hull and hull_hits_ellipse(ob, n, e, yaw, self.length, self.beam)
             contact = self._hull_contact[ob.id]
             if hit and contact is None:
                 contact = {"obstacle_id": ob.id, "model": "hull", "start_s": t, "end_s": None}

@@ -46,7 +46,7 @@ class Vehicle:
         self.armed = False
         self.mode = RoverMode(int(params["INITIAL_MODE"])) if int(params["INITIAL_MODE"]) in \
             [int(m) for m in SUPPORTED_MODES] else RoverMode.MANUAL
-        self.mixer = RoverMixer(params.__getitem__)
+        self.mixer = RoverMixer(params.__getitem__, lambda: params.version)
         self.missions = MissionStore()
         self.overrides: dict[int, tuple[int, int]] = {}     # channel -> (pwm, t_us)
         self.exact: Optional[tuple[float, float, int]] = None

@@ -66,7 +66,7 @@ class World:
         """One control period with the given propeller force demands held constant."""
         self.port_cmd_n, self.stbd_cmd_n = port_cmd_n, stbd_cmd_n
         dt = self.dt_us * 1e-6
-        for _ in range(self.steps_per_period):
+        for k in range(self.steps_per_period):
             self._apply_failures()
             self.dist.step(dt)
             force = self.dist.body_force(self.plant.state[2])
@@ -74,9 +74,9 @@ class World:
             self.t_us += self.dt_us
             if not all(math.isfinite(v) for v in self.plant.state):
                 raise FloatingPointError(f"plant state became non-finite at t={self.t:.3f}s")
-            self._observe()
+            self._observe(clearance=k == self.steps_per_period - 1)
 
-    def _observe(self):
+    def _observe(self, clearance: bool = True):
         tg = self.target()
         self.truth.observe(self.t_us, self.plant.state, self.plant.port_n, self.plant.starboard_n,
-                           self.obstacles(), (tg.north, tg.east))
+                           self.scenario.obstacles, (tg.north, tg.east), clearance)

@@ -77,3 +77,18 @@ def test_local_global_roundtrip():
 def test_rc_override_builder_leaves_other_channels_alone():
     m = mm.rc_override({1: 1700, 3: 1800})
     assert (m.chan1_raw, m.chan2_raw, m.chan3_raw, m.chan9_raw) == (1700, 65535, 1800, 0)
+
+
+def test_c_crc_fallback_matches_the_reference():
+    import random
+
+    from usv_companion.mavlink import _X25CrcC
+    rng = random.Random(3)
+    for _ in range(300):
+        buf = bytes(rng.randrange(256) for _ in range(rng.randrange(0, 300)))
+        ref = d._x25crc_slow(buf)
+        fast = _X25CrcC(buf)
+        assert fast.crc == ref.crc
+        ref.accumulate(b"\x07")
+        fast.accumulate(b"\x07")
+        assert fast.crc == ref.crc

@@ -21,6 +21,37 @@ from . import usv as dialect  # noqa: E402
 GENERATED_WITH_PYMAVLINK = "2.4.50"
 
 
+class _X25CrcC:
+    """CRC-16/MCRF4XX via binascii.crc_hqx (C): the reflected CRC of bit-reversed bytes.
+
+    Used by the dialect module when the optional `fastcrc` package is absent; the generated
+    pure-Python fallback costs tens of microseconds per message.
+    """
+
+    _REV8 = bytes(int(f"{i:08b}"[::-1], 2) for i in range(256))
+
+    def __init__(self, buf=None):
+        self.crc = 0xFFFF
+        if buf is not None:
+            self.accumulate(buf)
+
+    @classmethod
+    def _rev16(cls, x: int) -> int:
+        r = cls._REV8
+        return (r[x & 0xFF] << 8) | r[x >> 8]
+
+    def accumulate(self, buf) -> None:
+        import binascii
+        if isinstance(buf, str):
+            buf = buf.encode()
+        data = bytes(buf).translate(self._REV8)
+        self.crc = self._rev16(binascii.crc_hqx(data, self._rev16(self.crc)))
+
+
+if getattr(dialect, "mcrf4xx", None) is None:
+    dialect.x25crc = _X25CrcC
+
+
 def install_dialect() -> None:
     """Make mavutil build every new connection with the project dialect (a superset of common)."""
     mavutil.mavlink = dialect
