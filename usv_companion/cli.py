@@ -28,6 +28,24 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--log", help="write the time series here (CSV)")
     s.add_argument("--seed", type=int, help="override the scenario's noise seed")
     s.add_argument("--quiet", action="store_true", help="print nothing on success")
+
+    r = sub.add_parser("run", help="the daemon: MAVLink in, Pilot, thruster commands out")
+    r.add_argument("--config", required=True, help="mission YAML (see docs/daemon.md)")
+    r.add_argument("--connect", help="override link.connect: udpin:H:P, udp:H:P, tcp:H:P, /dev/ttyUSB0,57600")
+    r.add_argument("--log-dir", help="override logs.directory")
+
+    dm = sub.add_parser("demo", help="the bundled SITL and the daemon over UDP loopback")
+    dm.add_argument("scenario", nargs="?", help="scenario YAML (default: the paper's case 1)")
+    dm.add_argument("--speedup", type=float, default=5.0, help="SITL speed-up (default 5)")
+    dm.add_argument("--lockstep", action="store_true", help="SITL in lockstep instead (deterministic)")
+    dm.add_argument("--profile", default="sitl_exact", choices=("sitl_exact", "ardupilot_skid",
+                                                                "ardupilot_passthrough", "guided_velocity"))
+    dm.add_argument("--out", default="usv-demo", help="folder for tlog, decisions, truth and plot")
+
+    pl = sub.add_parser("plot", help="draw a run from its decision log")
+    pl.add_argument("log", help="the .jsonl decision log of a run")
+    pl.add_argument("--truth", help="SITL truth JSON of the same run (true path)")
+    pl.add_argument("-o", "--output", help="PNG path (default: beside the log)")
     return p
 
 
@@ -38,6 +56,12 @@ def main(argv=None) -> int:
     try:
         if args.command == "simulate":
             return _simulate(args)
+        if args.command == "run":
+            return _run(args)
+        if args.command == "demo":
+            return _demo(args)
+        if args.command == "plot":
+            return _plot(args)
     except ConfigError as exc:
         print(f"usv-companion: bad input: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -82,6 +106,65 @@ def _simulate(args) -> int:
         print(f"  switches at [{switches}] s; min clearance {clear:.3f} m; "
               f"collided: {m['collided']}; saturation {100 * m['saturation_fraction']:.1f} %; "
               f"{m['real_time_factor']:.0f}x real time")
+    return EXIT_OK
+
+
+def _run(args) -> int:
+    import signal
+
+    from .daemon.mission import load_mission
+    from .daemon.runner import LinkSetupError, Runner
+
+    mission = load_mission(args.config)
+    runner = Runner(mission, device=args.connect, log_dir=args.log_dir)
+    signal.signal(signal.SIGTERM, lambda *_: runner.stop())
+    signal.signal(signal.SIGINT, lambda *_: runner.stop())
+    try:
+        runner.open()
+    except LinkSetupError as exc:
+        print(f"usv-companion: bad input: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(f"usv-companion: {mission.name} on {runner.device} ({mission.output.profile})", file=sys.stderr)
+    try:
+        runner.run()
+    finally:
+        runner.close()
+        print(f"usv-companion: stopped; {runner.received} messages in, {runner.sent} out; "
+              f"dropped: {sum(v for k, v in runner.companion.counters.items() if k.startswith('dropped') or k == 'bad_data')}",
+              file=sys.stderr)
+    return EXIT_OK
+
+
+def _demo(args) -> int:
+    from .daemon.demo import default_scenario, run_demo
+
+    path = Path(args.scenario) if args.scenario else default_scenario()
+    if not path.exists():
+        raise ConfigError(str(path), "", "does not exist")
+    code, res = run_demo(path, Path(args.out), speedup=args.speedup, lockstep=args.lockstep,
+                         profile=args.profile)
+    seq = " -> ".join("target" if r["trajectory"] == "target" else f"obstacle {r['obstacle_id']} ({r['direction']})"
+                      for r in res["trajectories"])
+    caught = f"caught at {res['catch_time_s']:.2f} s" if res["caught"] else "NOT caught"
+    print(f"{res['scenario']} over MAVLink: {caught}; collided: {res['collided']}; trajectories: {seq}")
+    print(f"  logs: {res['tlog']}, {res['decisions']}, {res['truth']}" + (f"; plot: {res['plot']}" if "plot" in res else ""))
+    if code != 0 and res.get("sitl_stderr"):
+        print(res["sitl_stderr"].strip()[-2000:], file=sys.stderr)
+    return code
+
+
+def _plot(args) -> int:
+    from .daemon.plotlog import plot_log
+
+    log = Path(args.log)
+    if not log.exists():
+        raise ConfigError(str(log), "", "does not exist")
+    out = Path(args.output) if args.output else log.with_suffix(".png")
+    try:
+        plot_log(log, out, Path(args.truth) if args.truth else None)
+    except (ValueError, KeyError) as exc:
+        raise ConfigError(str(log), "", f"is not a usable decision log ({exc})") from None
+    print(out)
     return EXIT_OK
 
 

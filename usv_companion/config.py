@@ -210,30 +210,16 @@ def load_scenario(path) -> Scenario:
     sec = Section(read_yaml(path), str(path))
     name = sec.string("name", path.stem)
     description = sec.string("description", "")
-    vref = sec.raw("vessel")
-    if isinstance(vref, str):
-        vessel = load_vessel((path.parent / vref).resolve())
-    else:
-        vessel = vessel_from(Section(vref, str(path), "vessel"))
+    vessel = vessel_ref(sec, path)
 
     start = sec.section("start", required=True)
     sn, se, syaw = start.number("north_m"), start.number("east_m"), start.angle("yaw")
     start.done()
 
-    target = _target(sec.section("target", required=True))
-    obstacles = _obstacles(sec)
+    target = target_motion_from(sec.section("target", required=True))
+    obstacles = obstacles_from(sec)
 
-    planner_sec = sec.section("planner")
-    hull_margin = planner_sec.number("hull_margin_m", None, minimum=0.0) if planner_sec.has("hull_margin_m") else None
-    overrides = {}
-    if hull_margin is not None:
-        if planner_sec.has("inflation_m"):
-            raise ConfigError(sec.file, planner_sec.path + ".hull_margin_m", "give inflation_m or hull_margin_m, not both")
-        overrides["inflation_m"] = vessel.length_m / 2.0 + hull_margin
-    planner = dataclass_from(planner_sec, PlannerConfig, **overrides)
-    controller = dataclass_from(sec.section("controller"), ControllerConfig)
-    estimator = dataclass_from(sec.section("estimator"), EstimatorConfig)
-    pilot = PilotConfig(vessel=vessel, planner=planner, controller=controller, estimator=estimator)
+    pilot = pilot_from(sec, vessel)
 
     sim = _simulation(sec.section("simulation"))
     truth = _truth(sec.section("plant"))
@@ -249,6 +235,29 @@ def load_scenario(path) -> Scenario:
                     truth=truth, description=description, sitl=sitl_raw)
 
 
+def vessel_ref(sec: Section, path: Path) -> Vessel:
+    """The `vessel:` key: a path relative to the file, or an inline vessel mapping."""
+    vref = sec.raw("vessel")
+    if isinstance(vref, str):
+        return load_vessel((path.parent / vref).resolve())
+    return vessel_from(Section(vref, str(path), "vessel"))
+
+
+def pilot_from(sec: Section, vessel: Vessel) -> PilotConfig:
+    """PilotConfig from a file's `planner`, `controller` and `estimator` sections."""
+    planner_sec = sec.section("planner")
+    overrides = {}
+    if planner_sec.has("hull_margin_m"):
+        hull_margin = planner_sec.number("hull_margin_m", minimum=0.0)
+        if planner_sec.has("inflation_m"):
+            raise ConfigError(sec.file, planner_sec.path + ".hull_margin_m", "give inflation_m or hull_margin_m, not both")
+        overrides["inflation_m"] = vessel.length_m / 2.0 + hull_margin
+    planner = dataclass_from(planner_sec, PlannerConfig, **overrides)
+    controller = dataclass_from(sec.section("controller"), ControllerConfig)
+    estimator = dataclass_from(sec.section("estimator"), EstimatorConfig)
+    return PilotConfig(vessel=vessel, planner=planner, controller=controller, estimator=estimator)
+
+
 def _velocity(sec: Section, key: str) -> tuple[float, float]:
     if not sec.has(key):
         return 0.0, 0.0
@@ -258,7 +267,7 @@ def _velocity(sec: Section, key: str) -> tuple[float, float]:
     return out
 
 
-def _target(t: Section) -> TargetMotion:
+def target_motion_from(t: Section) -> TargetMotion:
     n, e = t.number("north_m"), t.number("east_m")
     hold = t.number("hold_s", 0.0, minimum=0.0)
     forms = [k for k in ("velocity", "course", "waypoints") if t.has(k) or t.has(k + "_deg") or t.has(k + "_rad")]
@@ -283,7 +292,8 @@ def _target(t: Section) -> TargetMotion:
     return TargetMotion(n, e, hold, vn, ve, waypoints, speed)
 
 
-def _obstacles(sec: Section) -> list[EllipseObstacle]:
+def obstacles_from(sec: Section) -> list[EllipseObstacle]:
+    """The `obstacles:` list of a section."""
     out = []
     for i, item in enumerate(sec.items("obstacles")):
         o = Section(item, sec.file, f"obstacles[{i}]")

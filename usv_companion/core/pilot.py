@@ -94,6 +94,17 @@ class Pilot:
         self._last = (cmd, status)
         return cmd, status
 
+    def resume(self):
+        """After a failsafe gap: restart the estimate from the next pose and clear the
+        controller's integrators; the plan is kept (its ramps and blend restart at the next
+        switch)."""
+        self.estimator = StateEstimator(self.config.vessel.model, self.config.estimator)
+        self.controller = SlidingModeController(self.config.vessel.model, self.config.controller)
+        self._t = None
+        self._applied = (0.0, 0.0)
+        self._saturated = False
+        self._last = None
+
     def _idle(self, t, est):
         self._applied = (0.0, 0.0)
         status = Status(t=t, mode="idle", obstacle_id=None, direction=None, desired_vn=0.0,

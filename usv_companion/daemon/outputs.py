@@ -1,0 +1,180 @@
+"""Output profiles: a Pilot command as the messages one kind of autopilot acts on.
+
+- `ardupilot_skid`: RC_CHANNELS_OVERRIDE of the steering and throttle inputs in MANUAL, the
+  inverse of Rover's input path (RC scaling with dead zone, skid-steer mix left = throttle +
+  steering, right = throttle - steering, MOT_THST_ASYM on reverse, MOT_THR_MIN and
+  MOT_THST_EXPO), sent with the GCS system id Rover accepts overrides from (SYSID_MYGCS).
+- `ardupilot_passthrough`: one RC channel per propeller (SERVOn_FUNCTION = RCINn).
+- `sitl_exact`: the bundled simulator's USV_EXACT_THRUST (newtons).
+- `guided_velocity`: planner only: the field's desired velocity and heading as
+  SET_POSITION_TARGET_LOCAL_NED (ArduPilot GUIDED, PX4 OFFBOARD); the autopilot tracks it.
+
+Forces become normalised propeller commands through the vessel's thruster curve. Every profile
+also has `stop()` (zero thrust, still overriding) and `release()` (hand control back).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+from ..core.types import Status, ThrustCommand
+from ..core.vessel import Vessel
+from ..mavlink import dialect as d
+from .mission import OutputConfig, PassthroughProfile, SkidProfile
+
+
+@dataclass(frozen=True)
+class Outgoing:
+    """A message to send; `source_system` overrides the link's own system id when set."""
+
+    msg: object
+    source_system: Optional[int] = None
+
+
+def inverse_thrust_scaling(out: float, throttle_min_pct: float, expo: float) -> float:
+    """The Rover throttle in [-1, 1] whose MOT_THR_MIN / MOT_THST_EXPO scaling gives `out`."""
+    if out == 0.0:
+        return 0.0
+    a = min(abs(out), 1.0)
+    if expo != 0.0:
+        a = a * ((1.0 - expo) + expo * a)        # inverse of the expo linearisation
+    m = throttle_min_pct / 100.0
+    if m > 0.0:
+        if a < m:                                # Rover jumps from 0 to MOT_THR_MIN: round
+            return 0.0 if a < m / 2.0 else math.copysign(1e-9, out)
+        a = (a - m) / (1.0 - m)
+    return math.copysign(a, out)
+
+
+def inverse_skid_mix(left: float, right: float, asymmetry: float) -> tuple[float, float]:
+    """(steering, throttle) for motor outputs (left, right) in [-1, 1] (AP_MotorsUGV skid steer).
+
+    Rover multiplies a reverse output by MOT_THST_ASYM; feasible outputs need no saturation
+    handling, so the mix inverts exactly.
+    """
+    asym = max(asymmetry, 1.0)
+    lp = left if left >= 0.0 else left / asym
+    rp = right if right >= 0.0 else right / asym
+    return (lp - rp) / 2.0, (lp + rp) / 2.0
+
+
+def rc_pwm(value: float, rc_min: int, rc_trim: int, rc_max: int, dead_zone: int = 0) -> int:
+    """RC input PWM that Rover reads as `value` in [-1, 1] (inverse of its dead-zone scaling)."""
+    v = min(max(value, -1.0), 1.0)
+    if v > 0.0:
+        pwm = rc_trim + dead_zone + v * (rc_max - rc_trim - dead_zone)
+    elif v < 0.0:
+        pwm = rc_trim - dead_zone + v * (rc_trim - dead_zone - rc_min)
+    else:
+        pwm = rc_trim
+    return int(round(min(max(pwm, rc_min), rc_max)))
+
+
+def _override(target_system: int, target_component: int, channels: dict[int, int]):
+    """RC_CHANNELS_OVERRIDE setting `channels`, leaving every other channel alone (UINT16_MAX
+    for 1-8, 0 for 9-18, as the message definition says)."""
+    values = [0xFFFF] * 8 + [0] * 10
+    for ch, pwm in channels.items():
+        values[ch - 1] = pwm
+    return d.MAVLink_rc_channels_override_message(target_system, target_component, *values)
+
+
+class Profile:
+    def __init__(self, cfg: OutputConfig, vessel: Vessel, target_system: int, target_component: int):
+        self.cfg, self.vessel = cfg, vessel
+        self.ts, self.tc = target_system, target_component
+
+    def command(self, cmd: ThrustCommand, status: Status, time_boot_ms: int) -> list[Outgoing]:
+        raise NotImplementedError
+
+    def stop(self, time_boot_ms: int) -> list[Outgoing]:
+        return self.command(ThrustCommand.zero(), None, time_boot_ms)
+
+    def release(self) -> list[Outgoing]:
+        return []
+
+
+class SkidSteerProfile(Profile):
+    def __init__(self, *args, skid: Optional[SkidProfile] = None):
+        super().__init__(*args)
+        self.skid = skid or self.cfg.skid
+
+    def channels(self, cmd: ThrustCommand) -> dict[int, int]:
+        k = self.skid
+        left = inverse_thrust_scaling(cmd.port_cmd, k.throttle_min_pct, k.thrust_expo)
+        right = inverse_thrust_scaling(cmd.starboard_cmd, k.throttle_min_pct, k.thrust_expo)
+        steering, throttle = inverse_skid_mix(left, right, k.thrust_asymmetry)
+        return {k.steering_channel: rc_pwm(steering, k.rc_min, k.rc_trim, k.rc_max, k.rc_dead_zone),
+                k.throttle_channel: rc_pwm(throttle, k.rc_min, k.rc_trim, k.rc_max, k.rc_dead_zone)}
+
+    def command(self, cmd, status, time_boot_ms):
+        return [Outgoing(_override(self.ts, self.tc, self.channels(cmd)), self.cfg.gcs_system_id)]
+
+    def release(self):
+        k = self.skid
+        zero = {k.steering_channel: 0, k.throttle_channel: 0}
+        if k.steering_channel > 8 or k.throttle_channel > 8:
+            zero = {ch: (0 if ch <= 8 else 0xFFFE) for ch in zero}
+        return [Outgoing(_override(self.ts, self.tc, zero), self.cfg.gcs_system_id)]
+
+
+class PassthroughProfileOut(Profile):
+    def _pwm(self, c: float, p: PassthroughProfile) -> int:
+        return rc_pwm(c, p.pwm_min, p.pwm_trim, p.pwm_max)
+
+    def command(self, cmd, status, time_boot_ms):
+        p = self.cfg.passthrough
+        return [Outgoing(_override(self.ts, self.tc, {p.port_channel: self._pwm(cmd.port_cmd, p),
+                                                       p.starboard_channel: self._pwm(cmd.starboard_cmd, p)}),
+                         self.cfg.gcs_system_id)]
+
+    def release(self):
+        p = self.cfg.passthrough
+        return [Outgoing(_override(self.ts, self.tc, {p.port_channel: 0, p.starboard_channel: 0}),
+                         self.cfg.gcs_system_id)]
+
+
+class ExactProfile(Profile):
+    def command(self, cmd, status, time_boot_ms):
+        return [Outgoing(d.MAVLink_usv_exact_thrust_message(time_boot_ms * 1000, self.ts, self.tc, 0,
+                                                            cmd.port_n, cmd.starboard_n))]
+
+    def stop(self, time_boot_ms):
+        return [Outgoing(d.MAVLink_usv_exact_thrust_message(time_boot_ms * 1000, self.ts, self.tc,
+                                                            d.USV_THRUST_FLAGS_STOP, 0.0, 0.0))]
+
+
+#: velocity + yaw: ignore position, acceleration and yaw rate
+_VEL_YAW = (d.POSITION_TARGET_TYPEMASK_X_IGNORE | d.POSITION_TARGET_TYPEMASK_Y_IGNORE
+            | d.POSITION_TARGET_TYPEMASK_Z_IGNORE | d.POSITION_TARGET_TYPEMASK_AX_IGNORE
+            | d.POSITION_TARGET_TYPEMASK_AY_IGNORE | d.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+            | d.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE)
+
+
+class GuidedVelocityProfile(Profile):
+    def _target(self, time_boot_ms: int, vn: float, ve: float):
+        mask = _VEL_YAW
+        yaw = 0.0
+        if math.hypot(vn, ve) > 0.02:
+            yaw = math.atan2(ve, vn)
+        else:
+            mask |= d.POSITION_TARGET_TYPEMASK_YAW_IGNORE
+        return d.MAVLink_set_position_target_local_ned_message(
+            time_boot_ms & 0xFFFFFFFF, self.ts, self.tc, d.MAV_FRAME_LOCAL_NED, mask,
+            0.0, 0.0, 0.0, vn, ve, 0.0, 0.0, 0.0, 0.0, yaw, 0.0)
+
+    def command(self, cmd, status, time_boot_ms):
+        if status is None:
+            return self.stop(time_boot_ms)
+        return [Outgoing(self._target(time_boot_ms, status.desired_vn, status.desired_ve))]
+
+    def stop(self, time_boot_ms):
+        return [Outgoing(self._target(time_boot_ms, 0.0, 0.0))]
+
+
+def make_profile(cfg: OutputConfig, vessel: Vessel, target_system: int, target_component: int) -> Profile:
+    cls = {"ardupilot_skid": SkidSteerProfile, "ardupilot_passthrough": PassthroughProfileOut,
+           "sitl_exact": ExactProfile, "guided_velocity": GuidedVelocityProfile}[cfg.profile]
+    return cls(cfg, vessel, target_system, target_component)
