@@ -2,7 +2,7 @@
 
 The tag lies flat on the body with its top edge toward the bow. Its corners go through the
 calibration to metres one by one (so perspective and lens distortion are handled); the centre
-is the mean of the four, the heading points from the bottom edge's midpoint to the top edge's.
+is the mean of the four, the heading the least-squares rotation of the tag's square onto them.
 """
 
 from __future__ import annotations
@@ -33,8 +33,10 @@ class ArucoLocator:
     @staticmethod
     def _params(min_perimeter_rate: float):
         p = cv2.aruco.DetectorParameters()
-        p.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
-        p.cornerRefinementWinSize = 3
+        # line fits along the contour: on small tags (~20 px) several times more precise than SUBPIX
+        p.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_CONTOUR
+        # small tags (~3 px per cell): sample each cell more finely before reading its bit
+        p.perspectiveRemovePixelPerCell = 8
         p.minMarkerPerimeterRate = min_perimeter_rate
         return p
 
@@ -59,9 +61,11 @@ class ArucoLocator:
              offset_starboard_m: float = 0.0, heading_offset_rad: float = 0.0) -> Pose:
         """The body pose from tag corners in raw pixels."""
         ne = calibration.to_metres(corners_px)
-        top = 0.5 * (ne[0] + ne[1])
-        bottom = 0.5 * (ne[2] + ne[3])
         centre = ne.mean(axis=0)
-        # body_pose takes the midpoint of its two points: shift them so that it is the centre
-        shift = centre - 0.5 * (top + bottom)
-        return body_pose(top + shift, bottom + shift, offset_forward_m, offset_starboard_m, heading_offset_rad)
+        q = ne - centre
+        # corners TL, TR, BR, BL in body axes (forward, starboard): least-squares rotation
+        p = np.array([[1.0, -1.0], [1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0]])
+        yaw = math.atan2(float(np.sum(p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0])),
+                         float(np.sum(p[:, 0] * q[:, 0] + p[:, 1] * q[:, 1])))
+        c, s = math.cos(yaw), math.sin(yaw)
+        return body_pose(centre + (c, s), centre - (c, s), offset_forward_m, offset_starboard_m, heading_offset_rad)

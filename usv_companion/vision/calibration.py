@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional, Sequence
 
@@ -231,21 +231,68 @@ def calibrate_from_leds(image: np.ndarray, known_ne: Sequence, colour: HsvRange,
     pa = np.argsort(np.arctan2(-(px[:, 1] - px[:, 1].mean()), px[:, 0] - px[:, 0].mean()))
     # (east, north) is the same handedness as (u, -v) for an overhead camera
     ka = np.argsort(np.arctan2(known[:, 0] - known[:, 0].mean(), known[:, 1] - known[:, 1].mean()))
-    best: Optional[Calibration] = None
+    fits = []
     for shift in range(len(known)):
         order = np.roll(ka, shift)
         try:
-            cal = Calibration.fit(px[pa], known[order], camera_matrix, dist_coeffs, (image.shape[1], image.shape[0]),
-                                  max_residual_m=float("inf"))
+            fits.append(Calibration.fit(px[pa], known[order], camera_matrix, dist_coeffs,
+                                        (image.shape[1], image.shape[0]), max_residual_m=float("inf")))
         except ConfigError:
             continue
-        if best is None or cal.residual_m < best.residual_m:
-            best = cal
-    if best is None or best.residual_m > max_residual_m:
-        res = "none" if best is None else f"{best.residual_m:.3f} m"
+    fits.sort(key=lambda c: c.residual_m)
+    if not fits or fits[0].residual_m > max_residual_m:
+        res = f"{fits[0].residual_m:.3f} m" if fits else "none"
         raise ConfigError("<calibration image>", "calibration_leds",
                           f"the LEDs do not match the known points (best RMS residual {res})")
-    return best
+    if len(fits) > 1 and fits[1].residual_m <= max_residual_m:
+        raise ConfigError("<calibration image>", "calibration_leds",
+                          "the LED layout is symmetric, so the match is ambiguous; move one LED "
+                          "so that no rotation maps the layout onto itself")
+    return fits[0]
+
+
+@dataclass(frozen=True)
+class LedCalibration:
+    """Calibrate from the first frame that shows LEDs of `colour` at the known `points`
+    (north, east): the paper's procedure. `calibrate(image)` raises ConfigError until it works."""
+
+    points: tuple
+    colour: HsvRange
+    camera_matrix: Optional[np.ndarray] = None
+    dist_coeffs: Optional[np.ndarray] = None
+    max_residual_m: float = 0.03
+
+    def calibrate(self, image: np.ndarray) -> Calibration:
+        return calibrate_from_leds(image, self.points, self.colour, self.camera_matrix, self.dist_coeffs,
+                                   max_residual_m=self.max_residual_m)
+
+    @classmethod
+    def from_section(cls, sec: Section, colours: dict) -> "LedCalibration":
+        """`leds: {colour: cyan, points: [{north_m, east_m}, ...]}` plus optional camera_matrix,
+        dist_coeffs and max_residual_m beside it."""
+        K = _matrix(sec, "camera_matrix", 3, 3) if sec.has("camera_matrix") else None
+        dist = None
+        if sec.has("dist_coeffs"):
+            if K is None:
+                raise ConfigError(sec.file, sec._key("dist_coeffs"), "needs camera_matrix as well")
+            dist = np.array(_numbers(sec, "dist_coeffs"))
+        max_res = sec.number("max_residual_m", 0.03, positive=True)
+        leds = sec.section("leds", required=True)
+        name = leds.string("colour", "cyan")
+        if name not in colours:
+            raise ConfigError(sec.file, leds._key("colour"), f"unknown colour {name!r}; known: {', '.join(sorted(colours))}")
+        pts = []
+        for i, item in enumerate(leds.items("points")):
+            p = Section(item, sec.file, f"{leds._key('points')}[{i}]")
+            pts.append((p.number("north_m"), p.number("east_m")))
+            p.done()
+        leds.done()
+        sec.done()
+        if len(pts) < 4:
+            raise ConfigError(sec.file, leds._key("points"), f"expected at least 4 LED positions, got {len(pts)}")
+        if _degenerate(np.array(pts)):
+            raise ConfigError(sec.file, leds._key("points"), "the LED positions are degenerate (collinear)")
+        return cls(tuple(pts), colours[name], K, dist, max_res)
 
 
 def _degenerate(pts: np.ndarray) -> bool:

@@ -12,7 +12,7 @@ import numpy as np
 class QualityConfig:
     min_mean_level: float = 20.0          # mean grey level below this: "dark"
     max_saturated_fraction: float = 0.25  # share of pixels >= 250: above this, "saturated"
-    min_sharpness: float = 0.06           # edge sharpness below this: "blurred" (0 disables)
+    min_sharpness: float = 0.15           # edge sharpness below this: "blurred" (0 disables)
     thumbnail_width_px: int = 320
 
 
@@ -28,19 +28,25 @@ class FrameQuality:
         return not self.flags
 
 
+def _percentiles(img_u8: np.ndarray, qs) -> list[float]:
+    """Percentiles (0-100) of a uint8 image, from its histogram (much faster than np.percentile)."""
+    hist = cv2.calcHist([img_u8], [0], None, [256], [0, 256]).ravel()
+    cdf = np.cumsum(hist) / max(hist.sum(), 1.0)
+    return [float(np.searchsorted(cdf, q / 100.0)) for q in qs]
+
+
 def sharpness(gray: np.ndarray) -> float:
-    """How steep the strongest edges are relative to the image's contrast (about 0.5 for a crisp
-    step edge, falling as blur spreads it): the 99.5th percentile of the gradient magnitude over
-    the 1st-99th percentile grey range."""
-    g = gray.astype(np.float32)
-    gx = cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3) / 8.0
-    gy = cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3) / 8.0
-    mag = cv2.magnitude(gx, gy)
-    lo, hi = np.percentile(g, (1.0, 99.0))
-    contrast = float(hi - lo)
+    """How steep the strongest edges are relative to the image's contrast (about 0.4 for a crisp
+    edge, falling as blur spreads it): the 99.5th percentile of the gradient magnitude over the
+    1st-99th percentile grey range."""
+    gx = cv2.Sobel(gray, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(gray, cv2.CV_32F, 0, 1, ksize=3)
+    mag = cv2.convertScaleAbs(cv2.magnitude(gx, gy), alpha=1.0 / 8.0)
+    lo, hi = _percentiles(gray, (1.0, 99.0))
+    contrast = hi - lo
     if contrast < 1.0:
         return 0.0
-    return float(np.percentile(mag, 99.5)) / contrast
+    return _percentiles(mag, (99.5,))[0] / contrast
 
 
 def assess(image: np.ndarray, cfg: QualityConfig = QualityConfig()) -> FrameQuality:

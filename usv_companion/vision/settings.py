@@ -2,19 +2,19 @@
 
     camera:
       source: "http://127.0.0.1:8080/stream.mjpg"    # device index, file, URL or image folder
-      calibration: pool_calibration.yaml               # path (relative to the YAML) or a mapping
+      calibration: pool_calibration.yaml   # a file (relative to this YAML), a mapping, or
+                                           # {leds: {colour: cyan, points: [...]}}: self-calibrate
       colours: {red: {h: [170, 8], s: [130, 255], v: [150, 255]}}   # adds to / overrides defaults
       vessel: {markers: leds, bow: red, stern: green, baseline_m: 0.34}
       target: {markers: leds, bow: magenta, stern: orange, baseline_m: 0.34}
       obstacles: {colours: [white, yellow], margin_m: 0.0, fit: moments}
-      quality: {min_mean_level: 20, max_saturated_fraction: 0.25, min_sharpness: 0.06}
+      quality: {min_mean_level: 20, max_saturated_fraction: 0.25, min_sharpness: 0.15}
       tracks: {gate_m: 0.3, max_age_s: 1.0}
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional, Union
@@ -22,7 +22,7 @@ from typing import Optional, Union
 import cv2
 
 from ..config import ConfigError, Section, read_yaml
-from .calibration import Calibration
+from .calibration import Calibration, LedCalibration
 from .colour import DEFAULT_COLOURS, HsvRange
 from .quality import QualityConfig
 from .tracks import TrackConfig
@@ -41,6 +41,8 @@ class BodyConfig:
     offset_starboard_m: float = 0.0
     heading_offset_rad: float = 0.0       # added to the stern->bow (or tag) heading
     marker_height_m: float = 0.0          # LEDs above the water (parallax; needs camera position)
+    length_m: float = 0.45                # hull footprint, masked out of the obstacle search
+    beam_m: float = 0.20
     min_area_px: float = 3.0              # LED blob area limits, full-resolution pixels
     max_area_px: float = 2000.0
     aruco_id: Optional[int] = None        # for markers: aruco (None: the first tag found)
@@ -55,7 +57,7 @@ class ObstacleConfig:
     fit: str = "moments"                  # "moments" or "minimal" (see obstacles.py)
     edge_px: float = 0.5                  # half a pixel: contours run inside the edge
     margin_m: float = 0.0                 # added to both semi-axes
-    exclude_radius_m: float = 0.3         # regions centred this close to the vessel/target are boats
+    body_margin_m: float = 0.03           # the boats' hull footprints, grown by this, are not obstacles
     every_n_frames: int = 1               # segment obstacles on every n-th frame (tracks in between)
 
 
@@ -86,7 +88,7 @@ class SourceConfig:
 @dataclass(frozen=True)
 class CameraConfig:
     tracker: TrackerConfig
-    calibration: Optional[Calibration]
+    calibration: Union[Calibration, LedCalibration, None]
     source: SourceConfig
 
 
@@ -103,14 +105,16 @@ def load_camera_config(path, key: Optional[str] = None) -> CameraConfig:
 def camera_config_from(sec: Section, base_dir: Path = Path(".")) -> CameraConfig:
     """Parse a camera section; `base_dir` resolves a calibration file path."""
     source = _source(sec)
+    tracker = tracker_config_from(sec, consume_all=False)
     calibration = None
     if sec.has("calibration"):
         raw = sec.raw("calibration")
         if isinstance(raw, str):
             calibration = Calibration.load((Path(base_dir) / raw).resolve())
+        elif isinstance(raw, dict) and "leds" in raw:
+            calibration = LedCalibration.from_section(Section(raw, sec.file, sec._key("calibration")), tracker.colours)
         else:
             calibration = Calibration.from_section(Section(raw, sec.file, sec._key("calibration")))
-    tracker = tracker_config_from(sec, consume_all=False)
     sec.done()
     return CameraConfig(tracker, calibration, source)
 
@@ -185,7 +189,7 @@ def _body(s: Section, d: BodyConfig, colours: dict) -> BodyConfig:
     kw["stern"] = _colour_name(s, "stern", colours, d.stern)
     if s.has("baseline_m"):
         kw["baseline_m"] = None if s.raw("baseline_m") is None else s.number("baseline_m", positive=True)
-    for k in ("baseline_tolerance_m", "marker_height_m", "min_area_px", "max_area_px"):
+    for k in ("baseline_tolerance_m", "marker_height_m", "min_area_px", "max_area_px", "length_m", "beam_m"):
         if s.has(k):
             kw[k] = s.number(k, minimum=0.0)
     for k in ("offset_forward_m", "offset_starboard_m"):
@@ -215,7 +219,7 @@ def _obstacles(s: Section, colours: dict) -> ObstacleConfig:
             if not isinstance(n, str) or n not in colours:
                 raise ConfigError(s.file, s._key("colours"), f"unknown colour {n!r}; known: {', '.join(sorted(colours))}")
         kw["colours"] = tuple(names)
-    for k in ("min_area_m2", "edge_px", "margin_m", "exclude_radius_m"):
+    for k in ("min_area_m2", "edge_px", "margin_m", "body_margin_m"):
         if s.has(k):
             kw[k] = s.number(k, minimum=0.0)
     kw["fit"] = s.string("fit", d.fit, choices=("moments", "minimal"))
@@ -227,6 +231,9 @@ def _obstacles(s: Section, colours: dict) -> ObstacleConfig:
     return ObstacleConfig(**kw)
 
 
+_INT_MINIMUM = {"min_hits": 1, "thumbnail_width_px": 16}
+
+
 def _numbers_into(s: Section, cls):
     kw = {}
     for f in dataclasses.fields(cls):
@@ -236,8 +243,9 @@ def _numbers_into(s: Section, cls):
         elif s.has(f.name):
             if isinstance(f.default, int) and not isinstance(f.default, bool):
                 kw[f.name] = s.integer(f.name)
-                if kw[f.name] < (1 if f.name == "min_hits" else 0):
-                    raise ConfigError(s.file, s._key(f.name), "expected a positive integer")
+                least = _INT_MINIMUM.get(f.name, 0)
+                if kw[f.name] < least:
+                    raise ConfigError(s.file, s._key(f.name), f"expected an integer >= {least}")
             else:
                 kw[f.name] = s.number(f.name, minimum=0.0)
     s.done()

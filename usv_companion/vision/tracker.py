@@ -14,15 +14,15 @@ import logging
 import math
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Optional
+from typing import Optional, Union
 
 import cv2
 import numpy as np
 
 from ..core.types import EllipseObstacle, Pose, TargetState
 from .aruco import ArucoLocator
-from .calibration import Calibration
+from ..config import ConfigError
+from .calibration import Calibration, LedCalibration
 from .markers import Blob, BodyFix, body_pose, find_blobs, pair_markers, refine_blob
 from .obstacles import EllipseFit, largest_contour, obstacle_fit
 from .quality import assess
@@ -39,7 +39,7 @@ class Observation:
     """What one frame showed. `timestamp` is the frame's (the source's clock); `pose` is the
     measured vessel pose or None; `target` and `obstacles` come from their tracks (velocities,
     turn rates); `flags` say what went wrong: dark, saturated, blurred, invalid_frame,
-    vessel_lost, target_lost, obstacles_skipped, obstacle_clipped."""
+    uncalibrated, vessel_lost, target_lost, obstacles_skipped, obstacle_clipped."""
 
     timestamp: float
     pose: Optional[Pose]
@@ -58,8 +58,11 @@ class Observation:
 class Tracker:
     """Frame -> Observation with a calibration and a TrackerConfig; keeps tracks between frames."""
 
-    def __init__(self, config: TrackerConfig, calibration: Calibration):
-        self.config, self.calibration = config, calibration
+    def __init__(self, config: TrackerConfig, calibration: Union[Calibration, LedCalibration]):
+        self.config = config
+        self.led_calibration = calibration if isinstance(calibration, LedCalibration) else None
+        self.calibration: Optional[Calibration] = None if self.led_calibration else calibration
+        self._calibration_failures = 0
         self.target_tracks = TrackSet(config.tracks)
         self.obstacle_tracks = TrackSet(config.tracks)
         self._aruco = {}
@@ -76,7 +79,6 @@ class Tracker:
         cfg = load_camera_config(path, key)
         cal = calibration or cfg.calibration
         if cal is None:
-            from ..config import ConfigError
             raise ConfigError(str(path), f"{key}.calibration" if key else "calibration", "is required")
         return cls(cfg.tracker, cal)
 
@@ -109,6 +111,8 @@ class Tracker:
         q = assess(image, self.config.quality)
         if q.flags:
             return self._empty(t, index, set(q.flags))
+        if self.calibration is None and not self._self_calibrate(image):
+            return self._empty(t, index, {"uncalibrated"})
         cfg = self.config
         h, w = image.shape[:2]
         s = min(1.0, cfg.search_width_px / w)
@@ -125,23 +129,26 @@ class Tracker:
             markers["vessel"] = (vessel.bow_ne, vessel.stern_ne)
         self._last_pose = pose
 
-        target = None
+        target_fix = None
         if cfg.target.markers != "none":
             prior = self._target_estimate(t)
-            fix = self._body("target", cfg.target, image, hsv_small, s,
-                             Pose(prior.north, prior.east, 0.0) if prior else None)
-            if fix is None:
+            target_fix = self._body("target", cfg.target, image, hsv_small, s,
+                                    Pose(prior.north, prior.east, 0.0) if prior else None)
+            if target_fix is None:
                 flags.add("target_lost")
             else:
-                markers["target"] = (fix.bow_ne, fix.stern_ne)
-                self.target_tracks.update(t, [Detection(fix.pose.north, fix.pose.east)])
+                markers["target"] = (target_fix.bow_ne, target_fix.stern_ne)
+                self.target_tracks.update(t, [Detection(target_fix.pose.north, target_fix.pose.east)])
                 self._keep_one_target()
         target = self._target_estimate(t)
 
         ob = cfg.obstacles
         if ob.enabled:
             if (self._frames - 1) % ob.every_n_frames == 0:
-                fits, clipped = self._segment(image, hsv_small, s, [p for p in (pose, target) if p is not None])
+                bodies = [(vessel.pose, cfg.vessel)] if vessel else []
+                if target_fix is not None:
+                    bodies.append((target_fix.pose, cfg.target))
+                fits, clipped = self._segment(image, hsv_small, s, bodies)
                 if clipped:
                     flags.add("obstacle_clipped")
                 self.obstacle_tracks.update(t, [Detection(f.north, f.east, f.a, f.b, f.orientation) for f in fits])
@@ -149,6 +156,18 @@ class Tracker:
                 flags.add("obstacles_skipped")
                 self.obstacle_tracks.expire(t)
         return Observation(t, pose, target, self._obstacle_estimates(t), frozenset(flags), index, 0.0, markers)
+
+    def _self_calibrate(self, image) -> bool:
+        try:
+            self.calibration = self.led_calibration.calibrate(image)
+        except ConfigError as exc:
+            self._calibration_failures += 1
+            if self._calibration_failures in (1, 10, 100) or self._calibration_failures % 1000 == 0:
+                log.warning("camera not calibrated yet (%d frames): %s", self._calibration_failures, exc.expected)
+            return False
+        log.info("camera calibrated from %d LEDs, RMS residual %.1f mm",
+                 len(self.led_calibration.points), self.calibration.residual_m * 1000)
+        return True
 
     # --- bodies -------------------------------------------------------------------------
     def _body(self, name: str, body: BodyConfig, image, hsv_small, s: float, prior: Optional[Pose]) -> Optional[BodyFix]:
@@ -247,24 +266,27 @@ class Tracker:
 
     # --- obstacles ----------------------------------------------------------------------
     def _segment(self, image, hsv_small, s: float, bodies: list) -> tuple[list, bool]:
+        """Obstacle regions of each obstacle colour, fitted with enclosing ellipses (metres)."""
         cfg = self.config.obstacles
         h, w = image.shape[:2]
         mpp = self._mpp(image)
         min_area_small = cfg.min_area_m2 / (mpp * mpp) * s * s
+        footprints = [self._footprint(p, b, cfg.body_margin_m) for p, b in bodies]
         fits: list[EllipseFit] = []
         clipped = False
+        pad = int(math.ceil(2.0 / s)) + 2
         for name in cfg.colours:
             colour = self.config.colour(name)
-            mask = colour.mask(hsv_small)
-            contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+            contours, _ = cv2.findContours(colour.mask(hsv_small), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
             for c in contours:
                 if cv2.contourArea(c) < min_area_small:
                     continue
                 x, y, bw, bh = cv2.boundingRect(c)
-                pad = int(math.ceil(2.0 / s)) + 2
                 x0, y0 = max(int(x / s) - pad, 0), max(int(y / s) - pad, 0)
                 x1, y1 = min(int((x + bw) / s) + pad, w), min(int((y + bh) / s) + pad, h)
                 roi_mask = colour.mask(cv2.cvtColor(image[y0:y1, x0:x1], cv2.COLOR_BGR2HSV))
+                for fp in footprints:
+                    cv2.fillPoly(roi_mask, [np.round((fp - (x0, y0)) * 16).astype(np.int32)], 0, cv2.LINE_8, 4)
                 contour = largest_contour(roi_mask, min_area_px=cfg.min_area_m2 / (mpp * mpp))
                 if contour is None:
                     continue
@@ -272,11 +294,19 @@ class Tracker:
                 if (contour[:, 0].min() <= 0 or contour[:, 1].min() <= 0 or contour[:, 0].max() >= w - 1
                         or contour[:, 1].max() >= h - 1):
                     clipped = True
-                fit = obstacle_fit(contour, self.calibration, cfg.fit, cfg.edge_px, cfg.margin_m)
-                if any(math.hypot(fit.north - p.north, fit.east - p.east) < cfg.exclude_radius_m for p in bodies):
-                    continue
-                fits.append(fit)
+                fits.append(obstacle_fit(contour, self.calibration, cfg.fit, cfg.edge_px, cfg.margin_m))
         return fits, clipped
+
+    def _footprint(self, pose: Pose, body: BodyConfig, margin: float) -> np.ndarray:
+        """A boat's hull rectangle (a square if its heading is unknown) in image pixels."""
+        L, B = body.length_m / 2.0 + margin, body.beam_m / 2.0 + margin
+        yaw = pose.yaw
+        if not math.isfinite(yaw):
+            yaw, B = 0.0, L
+        c, sn = math.cos(yaw), math.sin(yaw)
+        pts = [(f, st) for f, st in ((L, -B), (L, B), (-L, B), (-L, -B))]
+        ne = np.array([(pose.north + f * c - st * sn, pose.east + f * sn + st * c) for f, st in pts])
+        return self.calibration.to_pixels(ne)
 
 
 def _shift(b: Optional[Blob], x0: int, y0: int) -> Optional[Blob]:
