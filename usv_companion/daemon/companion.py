@@ -35,6 +35,9 @@ log = logging.getLogger(__name__)
 POSE_MESSAGES = {"odometry": (d.MAVLINK_MSG_ID_ODOMETRY,),
                  "local_position": (d.MAVLINK_MSG_ID_LOCAL_POSITION_NED, d.MAVLINK_MSG_ID_ATTITUDE),
                  "global_position": (d.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, d.MAVLINK_MSG_ID_ATTITUDE)}
+#: the Rover modes in which each output profile moves the boat
+REQUIRED_MODES = {"ardupilot_skid": ("MANUAL",), "ardupilot_passthrough": ("MANUAL",),
+                  "sitl_exact": ("MANUAL", "GUIDED"), "guided_velocity": ("GUIDED",)}
 SKID_PARAMS = ("RCMAP_ROLL", "RCMAP_THROTTLE", "MOT_THST_ASYM", "MOT_THST_EXPO", "MOT_THR_MIN", "SYSID_MYGCS")
 
 
@@ -300,13 +303,18 @@ class Companion:
         self.autopilot_seen_wall = wall
         self.armed = bool(msg.base_mode & d.MAV_MODE_FLAG_SAFETY_ARMED)
         mode = msg.custom_mode if msg.base_mode & d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED else None
+        out: list[Outgoing] = []
         if mode != self.mode:
             self._record("event", t=self.clock.now, event="mode", mode=None if mode is None else mode_name(mode))
+            needs = REQUIRED_MODES[self.m.output.profile]
+            if mode is not None and mode_name(mode) not in needs:
+                out.append(self._text(d.MAV_SEVERITY_WARNING,
+                                      f"USV: vehicle in {mode_name(mode)}; {self.m.output.profile} needs {'/'.join(needs)}"))
         self.mode = mode
         if first:
             log.info("autopilot %d/%d found", msg.get_srcSystem(), msg.get_srcComponent())
-            return self._setup(wall)
-        return []
+            out += self._setup(wall)
+        return out
 
     def _setup(self, wall: float) -> list[Outgoing]:
         """Stream requests, home, parameters, mode and arming, retried until they take."""

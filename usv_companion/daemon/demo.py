@@ -60,7 +60,8 @@ def mission_for(scenario: Scenario, device: str, profile: str = "sitl_exact",
         inputs=InputConfig(pose="odometry", target="follow_target", obstacles=("ellipse",),
                            merge_touching=False),
         output=OutputConfig(profile=profile),
-        safety=SafetyConfig(arm=True, mode="MANUAL", catch_radius_m=scenario.simulation.catch_radius_m,
+        safety=SafetyConfig(arm=True, mode="GUIDED" if profile == "guided_velocity" else "MANUAL",
+                            catch_radius_m=scenario.simulation.catch_radius_m,
                             watchdog_s=2.0),
         logs=LogConfig(directory=log_dir, step_every=1, named_values_hz=2.0))
 

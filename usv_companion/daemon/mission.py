@@ -235,7 +235,8 @@ def _safety(s: Section) -> SafetyConfig:
         fence.append((float(pt[0]), float(pt[1])))
     if fence and len(fence) < 3:
         raise ConfigError(s.file, s._key("geofence"), "a polygon needs at least 3 vertices")
-    mode = s.string("mode", None) if s.has("mode") else None
+    mode = s.string("mode") if s.has("mode") and s.data["mode"] is not None else None
+    s.raw("mode", None)
     if mode is not None:
         from ..mavlink.modes import mode_number
         try:
