@@ -1,0 +1,227 @@
+"""Obstacle tracks: ids, rate estimation, expiry, association and merging (daemon.tracks)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from usv_companion.core.geometry import level
+from usv_companion.core.types import EllipseObstacle
+from usv_companion.daemon.tracks import (ObstacleTracks, boundary_points, enclose_ellipses,
+                                         enclosing_ellipse, overlaps)
+
+
+def E(id, n, e, a=1.0, b=0.5, phi=0.0, vn=0.0, ve=0.0, w=0.0):
+    return EllipseObstacle(id, n, e, a, b, phi, vn, ve, w)
+
+
+def levels(ob, pts):
+    """Vectorised core.geometry.level over an (n, 2) array."""
+    d = pts - [ob.north, ob.east]
+    c, s = math.cos(ob.orientation), math.sin(ob.orientation)
+    u, v = (c * d[:, 0] + s * d[:, 1]) / ob.a, (-s * d[:, 0] + c * d[:, 1]) / ob.b
+    return u * u + v * v - 1.0
+
+
+def encloses(outer, inner, k=720):
+    return float(levels(outer, boundary_points(inner, k)).max()) <= 1e-9
+
+
+# --- MVEE ------------------------------------------------------------------------------------
+def test_enclosing_ellipse_recovers_an_ellipse_and_always_encloses():
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        true = E(0, *rng.uniform(-50, 50, 2), a=rng.uniform(0.5, 4), b=0.3, phi=rng.uniform(-3, 3))
+        pts = boundary_points(true, 200)
+        n, e, a, b, phi = enclosing_ellipse(pts)
+        assert a * b == pytest.approx(true.a * true.b, rel=0.01)
+        assert (n, e) == pytest.approx((true.north, true.east), abs=0.01)
+        assert -math.pi / 2 < phi <= math.pi / 2 and a >= b
+        cloud = rng.normal(size=(50, 2)) * rng.uniform(0.01, 10, 2) + rng.uniform(-1e3, 1e3, 2)
+        ob = E(0, *enclosing_ellipse(cloud))
+        assert max(level(ob, *p) for p in cloud) <= 1e-12
+    with pytest.raises(ValueError):
+        enclosing_ellipse(np.array([[0.0, float("nan")]]))
+
+
+# --- ids -------------------------------------------------------------------------------------
+def test_keyed_ids_are_stable():
+    tr = ObstacleTracks()
+    assert tr.update("dialect", 7, E(7, 0, 0), 0.0, True) == 7
+    assert tr.update("ais", 211000001, E(0, 50, 0), 0.0, True) == 30000
+    assert tr.update("ais", 211000002, E(0, 80, 0), 0.0, True) == 30001
+    for k in range(1, 5):
+        t = 0.2 * k
+        assert tr.update("dialect", 7, E(7, 0.1 * k, 0), t, True) == 7
+        assert tr.update("ais", 211000002, E(0, 80, 0), t, True) == 30001
+        assert tr.update("ais", 211000001, E(0, 50, 0), t, True) == 30000
+    assert len(tr) == 3 and tr.counters["created"] == 3
+    assert [ob.id for ob in tr.active(1.0)] == [7, 30000, 30001]
+    # a chart obstacle with a dialect obstacle's id gets a fresh one
+    assert tr.update("chart", 7, E(7, -40, 0), 1.0, True) == 40000
+    assert tr.counters["id_conflicts"] == 1
+    assert tr.remove("chart", 7) and not tr.remove("chart", 7) and len(tr) == 3
+
+
+def test_reported_velocity_is_used_and_extrapolated():
+    tr = ObstacleTracks()
+    tr.update("dialect", 3, E(3, 1.0, 2.0, phi=0.2, vn=0.5, ve=-0.25, w=0.1), 10.0, True)
+    (ob,) = tr.active(12.0)
+    assert (ob.north, ob.east, ob.orientation) == pytest.approx((2.0, 1.5, 0.4))
+    assert (ob.vn, ob.ve, ob.turn_rate) == (0.5, -0.25, 0.1)
+
+
+# --- rate estimation -------------------------------------------------------------------------
+@pytest.mark.parametrize("noise", [0.0, 0.002])
+def test_rates_converge_for_moving_turning_ellipse(noise):
+    rng = np.random.default_rng(5)
+    vn, ve, w = 0.1, -0.05, 0.05
+    tr = ObstacleTracks()
+    for k in range(20):                                   # 5 Hz, 4 s; crosses phi = pi/2
+        t = 0.2 * k
+        phi = 1.5 + w * t + noise * rng.standard_normal()
+        phi = (phi + math.pi / 2) % math.pi - math.pi / 2  # as a source would report it
+        n, e = 3.0 + vn * t, -2.0 + ve * t
+        n, e = n + noise * rng.standard_normal(), e + noise * rng.standard_normal()
+        tr.update("chart", 9, E(9, n, e, a=1.2, b=0.4, phi=phi), t, False)
+    (ob,) = tr.active(t)
+    assert ob.vn == pytest.approx(vn, rel=0.1)
+    assert ob.ve == pytest.approx(ve, rel=0.1)
+    assert ob.turn_rate == pytest.approx(w, rel=0.1)
+
+
+def test_round_shapes_get_no_turn_rate_and_estimation_can_be_off():
+    tr = ObstacleTracks()
+    for k in range(5):
+        tr.update("chart", 1, E(1, 0.1 * k, 0, a=1.0, b=0.99, phi=0.3 * k), 0.5 * k, False)
+    (ob,) = tr.active(2.0)
+    assert ob.turn_rate == 0.0 and ob.vn == pytest.approx(0.2)
+    off = ObstacleTracks(estimate_rates=False)
+    for k in range(5):
+        off.update("chart", 1, E(1, 0.1 * k, 0), 0.5 * k, False)
+    assert off.active(2.0)[0].vn == 0.0
+
+
+def test_out_of_order_reports_are_dropped():
+    tr = ObstacleTracks()
+    tr.update("chart", 1, E(1, 0, 0), 1.0, False)
+    tr.update("chart", 1, E(1, 5, 0), 0.5, False)
+    assert tr.active(1.0)[0].north == 0.0 and tr.counters["stale"] == 1
+
+
+# --- expiry ----------------------------------------------------------------------------------
+def test_expiry_after_expire_after_s():
+    tr = ObstacleTracks(expire_after_s=3.0)
+    tr.update("dialect", 1, E(1, 0, 0), 0.0, True)
+    tr.update("dialect", 2, E(2, 10, 0), 1.0, True)
+    assert [ob.id for ob in tr.active(2.9)] == [1, 2]
+    assert [ob.id for ob in tr.active(3.1)] == [2]
+    assert tr.expire(3.1) == 1 and len(tr) == 1 and tr.counters["expired"] == 1
+    assert tr.active(4.5) == [] and tr.expire(4.5) == 1 and len(tr) == 0
+    tr.update("dialect", 1, E(1, 0, 0), 5.0, True)       # comes back under its id
+    assert [ob.id for ob in tr.active(5.0)] == [1]
+
+
+# --- unkeyed association ---------------------------------------------------------------------
+def test_unkeyed_association_keeps_ids_within_gate():
+    tr = ObstacleTracks(gate_m=1.0)
+    ids = tr.update_unkeyed("range", [E(0, 5, 0), E(0, 0, 5)], 0.0)
+    assert ids == [20000, 20001]
+    # moved a little, reported in the other order: ids follow the obstacles
+    ids = tr.update_unkeyed("range", [E(0, 0.3, 5.2), E(0, 5.4, -0.1)], 0.2)
+    assert ids == [20001, 20000]
+    # one jumps beyond the gate: a new track; the old one lingers until it expires
+    ids = tr.update_unkeyed("range", [E(0, 8.0, 0.0), E(0, 0.4, 5.3)], 0.4)
+    assert ids == [20002, 20001]
+    assert len(tr) == 3
+    # other sources' tracks are never associated
+    tr.update("chart", 5, E(5, 8.0, 0.0), 0.4, True)
+    assert tr.update_unkeyed("range", [E(0, 8.1, 0.0)], 0.5) == [20002]
+    assert tr.update_unkeyed("camera", [E(0, 8.1, 0.0)], 0.5) == [20003]
+
+
+def test_unkeyed_rates_are_estimated_and_used_for_gating():
+    tr = ObstacleTracks(gate_m=0.3)
+    for k in range(30):                                   # 0.5 m/s: 0.1 m per report
+        t = 0.2 * k
+        assert tr.update_unkeyed("range", [E(0, 0.5 * t, 1.0)], t) == [20000]
+    (ob,) = tr.active(t)
+    assert ob.vn == pytest.approx(0.5, rel=0.05) and abs(ob.ve) < 0.01
+
+
+# --- merging ---------------------------------------------------------------------------------
+def test_overlap_is_exact_at_tangency():
+    c = E(1, 0, 0, 1.0, 1.0)
+    assert overlaps(c, E(2, 2.0, 0, 1.0, 1.0))
+    assert not overlaps(c, E(2, 2.001, 0, 1.0, 1.0))
+    assert overlaps(c, E(2, 2.3, 0, 1.0, 1.0), margin=0.15)
+    assert overlaps(E(1, 0, 0, 5.0, 3.0), E(2, 0.5, 0.2, 0.5, 0.2))       # contained
+    ea, eb = E(1, 0, 0, 2.0, 0.3, 0.0), E(2, 0, 2.3, 2.0, 0.3, math.pi / 2)
+    assert overlaps(ea, eb) == (float(levels(eb, boundary_points(ea, 4000)).min()) <= 0)
+
+
+def test_overlap_agrees_with_dense_sampling():
+    rng = np.random.default_rng(2)
+    for _ in range(200):
+        e1 = E(1, *rng.uniform(-3, 3, 2), a=rng.uniform(0.5, 2), b=0.3, phi=rng.uniform(-3, 3))
+        e2 = E(2, *rng.uniform(-3, 3, 2), a=rng.uniform(0.5, 2), b=0.4, phi=rng.uniform(-3, 3))
+        s1 = float(levels(e2, boundary_points(e1, 2000)).min())
+        s2 = float(levels(e1, boundary_points(e2, 2000)).min())
+        sampled = min(s1, s2, level(e2, e1.north, e1.east), level(e1, e2.north, e2.east)) <= 0
+        if abs(min(s1, s2)) > 1e-3:                     # away from tangency
+            assert overlaps(e1, e2) == sampled
+
+
+def test_touching_ellipses_merge_into_one_enclosing_both():
+    tr = ObstacleTracks()
+    a = E(4, 0.0, 0.0, 1.5, 0.5, 0.3, vn=0.2, ve=0.0)
+    b = E(2, 1.7, 0.9, 1.0, 0.6, -0.7, vn=0.0, ve=0.1, w=0.2)
+    far = E(9, 20.0, 20.0, 1.0, 1.0)
+    assert overlaps(a, b) and not overlaps(a, far)
+    for ob in (a, b, far):
+        tr.update("dialect", ob.id, ob, 0.0, True)
+    out = tr.active(0.0)
+    assert [ob.id for ob in out] == [2, 9]
+    merged = out[0]
+    assert encloses(merged, a) and encloses(merged, b)
+    assert (merged.vn, merged.ve, merged.turn_rate) == pytest.approx((0.1, 0.05, 0.0))
+    assert out[1] == far
+    assert merged.a * merged.b < 2.0 * (a.a * a.b + b.a * b.b)     # not absurdly large
+    assert tr.counters["merged"] == 1
+
+
+def test_merging_is_transitive_and_margin_bridges_gaps():
+    chain = [E(1, 0.0, 0.0, 1.0, 0.4), E(2, 1.9, 0.0, 1.0, 0.4), E(3, 3.8, 0.0, 1.0, 0.4)]
+    assert not overlaps(chain[0], chain[2])
+    tr = ObstacleTracks()
+    for ob in chain:
+        tr.update("chart", ob.id, ob, 0.0, True)
+    (merged,) = tr.active(0.0)
+    assert merged.id == 1 and all(encloses(merged, ob) for ob in chain)
+    gap = [E(1, 0.0, 0.0, 1.0, 1.0), E(2, 2.4, 0.0, 1.0, 1.0)]
+    for margin, count in ((0.0, 2), (0.25, 1)):
+        tr = ObstacleTracks(merge_margin_m=margin)
+        for ob in gap:
+            tr.update("chart", ob.id, ob, 0.0, True)
+        assert len(tr.active(0.0)) == count
+
+
+def test_merge_happens_after_extrapolation():
+    tr = ObstacleTracks()
+    tr.update("dialect", 1, E(1, 0.0, 0.0, 1.0, 1.0, vn=2.0), 0.0, True)
+    tr.update("dialect", 2, E(2, 5.0, 0.0, 1.0, 1.0), 0.0, True)
+    assert len(tr.active(0.0)) == 2
+    (merged,) = tr.active(1.6)
+    assert encloses(merged, E(1, 3.2, 0.0, 1.0, 1.0)) and encloses(merged, E(2, 5.0, 0.0, 1.0, 1.0))
+
+
+def test_enclose_ellipses_random_groups():
+    rng = np.random.default_rng(9)
+    for _ in range(10):
+        members = [E(i, *rng.uniform(-2, 2, 2), a=rng.uniform(0.3, 2), b=0.25,
+                     phi=rng.uniform(-3, 3)) for i in range(3)]
+        merged = enclose_ellipses(members)
+        assert merged.id == 0 and all(encloses(merged, ob) for ob in members)
+        assert merged.a >= merged.b > 0
