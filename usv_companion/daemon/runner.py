@@ -41,6 +41,8 @@ class Runner:
                                           mission.logs.tlog, mission.logs.decisions)
         self.sent = 0
         self.received = 0
+        self.foreign = 0                         # datagrams from other addresses than the peer
+        self._peer = None
 
     # --- link -----------------------------------------------------------------------------
     def open(self):
@@ -119,10 +121,27 @@ class Runner:
             if msg is None:
                 return
             self.received += 1
+            self._track_peer(msg)
             wall = time.monotonic()
             if self.tlog is not None and msg.get_type() != "BAD_DATA":
                 self.tlog.packet(self._stamp_us(), msg.get_msgbuf())
             self.send(self.companion.on_message(msg, wall))
+
+    def _track_peer(self, msg):
+        """Lock a listening UDP link to the autopilot's address.
+
+        pymavlink's udpin replies to whoever sent the last datagram, so one stray packet
+        would redirect the thruster commands; here the first address that speaks for the
+        target system becomes the peer, and others are only counted.
+        """
+        addr = getattr(self.conn, "last_address", None)
+        if addr is None:
+            return
+        if self._peer is None:
+            if msg.get_type() != "BAD_DATA" and msg.get_srcSystem() == self.mission.link.target_system:
+                self._peer = addr
+        elif addr != self._peer:
+            self.foreign += 1
 
     def _reconnect(self):
         try:
@@ -130,6 +149,7 @@ class Runner:
         except Exception:                         # noqa: BLE001 - already broken
             pass
         self.conn = None
+        self._peer = None
         while not self._stop.wait(self.mission.link.reconnect_s):
             try:
                 self.open()
@@ -142,6 +162,8 @@ class Runner:
         if conn is None:
             return
         mav = conn.mav
+        if self._peer is not None and hasattr(conn, "last_address"):
+            conn.last_address = self._peer
         for item in outgoing:
             own = mav.srcSystem
             if item.source_system is not None:
