@@ -26,6 +26,8 @@ class Target:
     yaw: Optional[float] = None         # final heading (rad)
     yaw_rate: Optional[float] = None    # or a turn rate (rad/s)
     t_us: int = 0
+    body: bool = False                  # vn, ve are forward/starboard (BODY_NED frames)
+    offset: bool = False                # north, east are relative to the position at receipt
 
 
 def steer_throttle(target: Target, yaw: float, vn: float, ve: float, yaw_rate: float,

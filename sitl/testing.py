@@ -16,6 +16,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Callable, Optional
@@ -55,11 +56,21 @@ class SitlProcess:
         full_env = dict(os.environ)
         full_env["PYTHONPATH"] = str(ROOT) + os.pathsep + full_env.get("PYTHONPATH", "")
         full_env.update(env or {})
-        self.proc = subprocess.Popen(cmd, cwd=str(ROOT), env=full_env, stdout=subprocess.PIPE,
+        self.proc = subprocess.Popen(cmd, cwd=str(ROOT), env=full_env, stdout=subprocess.DEVNULL,
                                      stderr=subprocess.PIPE, text=True)
         self.sysid = sysid
-        self.conn = connect(f"udpout:127.0.0.1:{self.port}", source_system=sysid, source_component=190)
         self.stderr = ""
+        # the CLI prints one line once its links are open (or its error, and exits): only then
+        # take a client port, so the client can never grab the port the SITL is about to bind
+        self.ready_line = self.proc.stderr.readline()
+        self._err: list[str] = [self.ready_line]
+        self._drain = threading.Thread(target=self._drain_stderr, daemon=True)
+        self._drain.start()
+        self.conn = connect(f"udpout:127.0.0.1:{self.port}", source_system=sysid, source_component=190)
+
+    def _drain_stderr(self):
+        for line in self.proc.stderr:            # keep the pipe from filling up
+            self._err.append(line)
 
     # --- lifecycle ----------------------------------------------------------------------
     def __enter__(self):
@@ -76,10 +87,8 @@ class SitlProcess:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait(5)
-        try:
-            _, self.stderr = self.proc.communicate(timeout=5)
-        except (ValueError, subprocess.TimeoutExpired):
-            pass
+        self._drain.join(5)
+        self.stderr = "".join(self._err)
         self.conn.close()
         return self.proc.returncode
 
@@ -92,7 +101,8 @@ class SitlProcess:
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             if self.proc.poll() is not None:
-                raise RuntimeError(f"usv-sitl exited early: {self.proc.communicate()[1]}")
+                self._drain.join(5)
+                raise RuntimeError(f"usv-sitl exited early: {''.join(self._err)}")
             self.conn.mav.heartbeat_send(d.MAV_TYPE_GCS, d.MAV_AUTOPILOT_INVALID, 0, 0, 0)
             m = self.conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.3)
             if m is not None and m.get_srcSystem() == 1:

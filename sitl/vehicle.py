@@ -184,7 +184,7 @@ class Vehicle:
         self.mode = new
         self.guided_target = None
         if new == RoverMode.AUTO:
-            self.missions.current = 0
+            self.missions.current = 1                        # item 0 is home
         return d.MAV_RESULT_ACCEPTED
 
     def arm(self, arm: bool) -> int:
@@ -371,18 +371,15 @@ class Vehicle:
         if frame not in (d.MAV_FRAME_LOCAL_NED, d.MAV_FRAME_BODY_NED, d.MAV_FRAME_LOCAL_OFFSET_NED,
                          d.MAV_FRAME_BODY_OFFSET_NED):
             raise ValueError(f"unsupported frame {frame}")
+        body = frame in (d.MAV_FRAME_BODY_NED, d.MAV_FRAME_BODY_OFFSET_NED)
         if use_vel:
             self._finite(msg.vx, msg.vy)
             if math.hypot(msg.vx, msg.vy) > 50.0:
                 raise ValueError("velocity beyond 50 m/s")
-            t.vn, t.ve = msg.vx, msg.vy
-            if frame in (d.MAV_FRAME_BODY_NED, d.MAV_FRAME_BODY_OFFSET_NED):
-                t.vn, t.ve = ("body", msg.vx), msg.vy       # resolved against yaw in actuate
+            t.vn, t.ve, t.body = msg.vx, msg.vy, body
         elif use_pos:
             self._finite(msg.x, msg.y)
-            t.north, t.east = msg.x, msg.y
-            if frame != d.MAV_FRAME_LOCAL_NED:
-                t.north, t.east = ("offset", msg.x), msg.y
+            t.north, t.east, t.offset = msg.x, msg.y, frame != d.MAV_FRAME_LOCAL_NED
         else:
             t.vn, t.ve = 0.0, 0.0
         if not m & d.POSITION_TARGET_TYPEMASK_YAW_IGNORE:
@@ -439,21 +436,24 @@ class Vehicle:
             if t is None or now_us - t.t_us > GUIDED_TIMEOUT_US:
                 return 0.0, 0.0
             tgt = guided.Target(t.vn, t.ve, yaw=t.yaw, yaw_rate=t.yaw_rate, t_us=t.t_us)
-            if isinstance(t.vn, tuple):                      # body-frame velocity
-                bx, by = t.vn[1], t.ve
-                tgt.vn = bx * math.cos(yaw) - by * math.sin(yaw)
-                tgt.ve = bx * math.sin(yaw) + by * math.cos(yaw)
+            if t.vn is not None and t.body:
+                c, s = math.cos(yaw), math.sin(yaw)
+                tgt.vn, tgt.ve = t.vn * c - t.ve * s, t.vn * s + t.ve * c
             elif t.vn is None and t.north is not None:
-                if isinstance(t.north, tuple):               # offset from the present position
-                    t.north, t.east = north + t.north[1], east + t.east
+                if t.offset:                                 # fix the point on first use
+                    t.north, t.east, t.offset = north + t.north, east + t.east, False
                 tgt.vn, tgt.ve, _ = guided.velocity_to_point(north, east, t.north, t.east, cruise, radius)
         else:                                                # AUTO: fly the waypoints
-            wps = self.missions.waypoints()
+            items = self.missions.items(0)
+            while self.missions.current < len(items) and \
+                    items[self.missions.current]["command"] != d.MAV_CMD_NAV_WAYPOINT:
+                self.missions.current += 1                   # only NAV_WAYPOINT is flown
             i = self.missions.current
-            if i >= len(wps):
+            if i >= len(items):
+                self.statustext.append((d.MAV_SEVERITY_INFO, "Mission complete"))
                 self.set_mode(int(RoverMode.HOLD))
                 return 0.0, 0.0
-            wp = wps[i]
+            wp = items[i]
             if wp["frame"] in (d.MAV_FRAME_LOCAL_NED,):
                 tn, te = wp["x"] / 1e4, wp["y"] / 1e4
             else:
@@ -461,7 +461,7 @@ class Vehicle:
             tvn, tve, arrived = guided.velocity_to_point(north, east, tn, te, cruise, radius)
             if arrived:
                 self.missions.current += 1
-                self.statustext.append((d.MAV_SEVERITY_INFO, f"Reached waypoint #{i + 1}"))
+                self.statustext.append((d.MAV_SEVERITY_INFO, f"Reached waypoint #{i}"))
             tgt = guided.Target(tvn, tve)
         return guided.steer_throttle(tgt, yaw, vn, ve, r, self.v_max, p["ATC_STR_RAT_P"], p["ATC_SPEED_P"])
 

@@ -185,3 +185,34 @@ def test_vehicle_protocol_in_process():
         0, 1, 1, d.MAV_FRAME_LOCAL_NED, 0b100111000111, 0, 0, 0, 0.5, 0.0, 0, 0, 0, 0, 0, 0)), 0, link)
     port, stbd = v.actuate(10_000, 0.01, (0, 0, 0, 0, 0, 0))
     assert port > 0 and stbd > 0 and port == pytest.approx(stbd)
+
+
+def _upload(v, link, items):
+    v.handle(_msg(d.MAVLink_mission_count_message(1, 1, len(items), 0)), 0, link)
+    out = []
+    for seq, (n, e) in enumerate(items):
+        lat, lon = mm.local_to_global(-35.0, 149.0, n, e)
+        out = v.handle(_msg(d.MAVLink_mission_item_int_message(
+            1, 1, seq, d.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, d.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0,
+            int(lat * 1e7), int(lon * 1e7), 0.0, 0)), 0, link)
+    return out
+
+
+def test_auto_mode_flies_the_mission_then_holds():
+    sc = load_scenario(CASE1)
+    w = World(sc, sitl_config(sc), 0)
+    v = Vehicle(ParamTable(), w.vessel, -35.0, 149.0)
+    link = _Link()
+    assert _upload(v, link, [(0.0, 0.0), (3.0, 2.0)])[0].type == d.MAV_MISSION_ACCEPTED
+    v.arm(True)
+    assert v.set_mode(10) == d.MAV_RESULT_ACCEPTED
+    for _ in range(6000):                                   # at most 60 s
+        n, e, yaw = w.plant.pose
+        vn, ve = w.ground_velocity()
+        port, stbd = v.actuate(w.t_us, 0.01, (n, e, yaw, vn, ve, w.plant.state[5]))
+        w.advance(port, stbd)
+        if v.mode != 10:
+            break
+    assert v.mode == 4                                      # HOLD at the end of the mission
+    n, e, _ = w.plant.pose
+    assert math.hypot(n - 3.0, e - 2.0) < 1.0

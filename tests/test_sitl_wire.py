@@ -12,7 +12,7 @@ import sys
 
 import pytest
 
-from sitl.testing import ROOT, SitlProcess
+from sitl.testing import ROOT, SitlProcess, free_udp_port
 from usv_companion.mavlink import dialect as d
 from usv_companion.mavlink import messages as mm
 
@@ -288,3 +288,44 @@ def test_signing_drops_unsigned_and_accepts_signed(tmp_path):
         s.conn.mav.command_long_send(1, 1, 31999, 0, 0, 0, 0, 0, 0, 0, 0)
         with pytest.raises(TimeoutError):
             s.wait("COMMAND_ACK", lambda m: m.command == 31999, timeout=1.0)
+
+
+def test_free_running_over_tcp_and_a_serial_pty(tmp_path):
+    import os
+    import pty
+    import tty
+
+    from usv_companion.mavlink import connect
+    master, slave = pty.openpty()
+    tty.setraw(master)
+    port = free_udp_port()
+    cmd = [sys.executable, "-m", "sitl.cli", str(ROOT / "config/scenarios/paper_experiment.yaml"),
+           "--out", f"tcpin:127.0.0.1:{port}", "--out", f"{os.ttyname(slave)}:115200",
+           "--speedup", "20", "-q"]
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        ready = proc.stderr.readline()                        # printed once the links are open
+        assert "tcpin" in ready, ready + proc.stderr.read()
+        conn = connect(f"tcp:127.0.0.1:{port}", retries=0)
+        hb = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=10)
+        assert hb is not None and hb.type == d.MAV_TYPE_SURFACE_BOAT
+        late = None
+        while late is None:                                  # free-running: time moves by itself
+            m = conn.recv_match(type="SYSTEM_TIME", blocking=True, timeout=10)
+            assert m is not None
+            late = m if m.time_boot_ms >= 3000 else None
+        parser = d.MAVLink(None)
+        got = None
+        while got is None:
+            for msg in parser.parse_buffer(os.read(master, 4096)) or []:
+                if msg.get_type() == "GLOBAL_POSITION_INT":
+                    got = msg
+        assert abs(got.lat - round(mm.local_to_global(-35.363261, 149.16523, 0.984, 0.375)[0] * 1e7)) < 5
+        conn.close()
+    finally:
+        proc.terminate()
+        proc.wait(10)
+        os.close(master)
+        os.close(slave)
+    assert proc.returncode == 0
