@@ -221,9 +221,11 @@ class Runner:
             for msg in msgs:
                 if ep.in_impair.active and msg.get_type() != "BAD_DATA":
                     if not ep.in_impair.offer(msg, self.world.t_us):
-                        continue
+                        continue                             # lost on the way in
+                    for due in ep.in_impair.due(self.world.t_us):
+                        self._dispatch(ep, due, lockstep_advance=False)
                     if self.clock.lockstep and msg.get_type() in THRUSTER_COMMANDS:
-                        self.advance()
+                        self.advance()                       # a delayed command still moves time
                     continue
                 self._dispatch(ep, msg)
         for ep in self.endpoints:

@@ -216,3 +216,55 @@ def test_auto_mode_flies_the_mission_then_holds():
     assert v.mode == 4                                      # HOLD at the end of the mission
     n, e, _ = w.plant.pose
     assert math.hypot(n - 3.0, e - 2.0) < 1.0
+
+
+def _runner_with(tmp_path, sitl_text):
+    import socket
+
+    from sitl.runner import Runner
+    text = CASE1.read_text().replace("../vessels/", str(ROOT / "config" / "vessels") + "/")
+    p = tmp_path / "r.yaml"
+    p.write_text(text + "\n" + sitl_text + "\n")
+    sc = load_scenario(p)
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sink.bind(("127.0.0.1", 0))
+    r = Runner(sc, sitl_config(sc), 3, [f"udp:127.0.0.1:{sink.getsockname()[1]}"], lockstep=True,
+               lockstep_timeout_s=0)
+    return r, sink
+
+
+def _poses(sink) -> list[int]:
+    import select
+    parser = d.MAVLink(None)
+    out = []
+    while select.select([sink], [], [], 0.05)[0]:
+        for m in parser.parse_buffer(sink.recv(65535)) or []:
+            if m.get_type() == "LOCAL_POSITION_NED":
+                out.append(m.time_boot_ms)
+    return out
+
+
+def test_link_latency_delays_poses_on_simulated_time(tmp_path):
+    r, sink = _runner_with(tmp_path, "sitl: {faults: {latency_s: 0.05}}")
+    try:
+        r.publish()
+        for _ in range(10):
+            r.advance()
+        assert _poses(sink) == [0, 10, 20, 30, 40, 50]       # t = 100 ms, 50 ms behind
+    finally:
+        r.close()
+        sink.close()
+
+
+def test_packet_loss_drops_a_seeded_fraction(tmp_path):
+    r, sink = _runner_with(tmp_path, "sitl: {faults: {packet_loss: 0.5}}")
+    try:
+        got = []
+        for _ in range(200):
+            r.advance()
+            got += _poses(sink) if _ % 20 == 19 else []
+        got += _poses(sink)
+        assert 60 < len(got) < 140 and r.counters()["packets_lost_out"] > 300
+    finally:
+        r.close()
+        sink.close()
