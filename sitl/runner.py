@@ -304,8 +304,8 @@ class Runner:
         c["packets_lost_out"] = sum(ep.out_impair.dropped for ep in self.endpoints)
         c["packets_lost_in"] = sum(ep.in_impair.dropped for ep in self.endpoints)
         c["bad_input_total"] = sum(self.vehicle.counters[k] for k in
-                                   ("malformed", "unknown_message", "invalid_field", "param_refused",
-                                    "handler_error"))
+                                   ("malformed", "bad_signature", "unknown_message", "invalid_field",
+                                    "param_refused", "handler_error"))
         return c
 
     def write_truth(self):

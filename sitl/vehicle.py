@@ -99,7 +99,8 @@ class Vehicle:
     def handle(self, msg, now_us: int, link) -> list:
         mtype = msg.get_type()
         if mtype == "BAD_DATA":
-            self.bad("malformed", getattr(msg, "reason", ""))
+            reason = str(getattr(msg, "reason", ""))
+            self.bad("bad_signature" if "signature" in reason else "malformed", reason)
             return []
         if mtype.startswith("UNKNOWN_"):
             self.bad("unknown_message", mtype)

@@ -213,7 +213,7 @@ def test_garbage_is_counted_and_ignored(tmp_path):
         assert pose.x != 0.0 or pose.y != 0.0
         assert s.proc.poll() is None
     c = s.read_truth()["counters"]
-    assert c["malformed"] >= 4
+    assert c["malformed"] >= 4 and "bad_signature" not in c
     assert c["unknown_message"] >= 1
     assert c["invalid_field"] >= 4
     assert c["param_refused"] >= 1
@@ -288,6 +288,8 @@ def test_signing_drops_unsigned_and_accepts_signed(tmp_path):
         s.conn.mav.command_long_send(1, 1, 31999, 0, 0, 0, 0, 0, 0, 0, 0)
         with pytest.raises(TimeoutError):
             s.wait("COMMAND_ACK", lambda m: m.command == 31999, timeout=1.0)
+        assert s.wait("HEARTBEAT").get_signed()                   # the vehicle signs its packets
+    assert s.proc.returncode == 0 and "bad input ignored: 1" in s.stderr
 
 
 def test_free_running_over_tcp_and_a_serial_pty(tmp_path):
