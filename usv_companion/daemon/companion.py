@@ -27,6 +27,8 @@ from ..mavlink.messages import ellipse_from_message
 from ..mavlink.modes import mode_name, mode_number
 from .inputs import BadInput, Origin, PoseInput, TargetInput, VehicleClock
 from .mission import Mission
+from .obstacle_sources import (BadField, ais_has_turn_rate, ais_has_velocity, ellipse_from_ais,
+                               ellipses_from_obstacle_distance)
 from .outputs import Outgoing, SkidSteerProfile, make_profile
 from .tracks import ObstacleTracks
 
@@ -131,7 +133,7 @@ class Companion:
                 if got is not None:
                     return self._control(*got)
                 return self._check_stale()
-        except BadInput as exc:
+        except (BadInput, BadField) as exc:
             self.counters[f"dropped_{kind}"] += 1
             log.debug("dropped %s: %s", kind, exc)
         except (ValueError, AttributeError, TypeError, IndexError) as exc:
@@ -172,17 +174,15 @@ class Companion:
                 has_vel = bool(msg.flags & (d.USV_ELLIPSE_FLAGS_VELOCITY_VALID | d.USV_ELLIPSE_FLAGS_STATIC))
                 self.tracks.update("ellipse", msg.id, ob, message_or(t, msg), has_vel)
         elif kind == "AIS_VESSEL" and "ais" in self.m.inputs.obstacles and self.pose_in.origin is not None:
-            from .obstacle_sources import ellipse_from_ais
             mmsi, ob = ellipse_from_ais(msg, self.pose_in.origin.lat_deg, self.pose_in.origin.lon_deg)
-            self.tracks.update("ais", mmsi, ob, t if t is not None else 0.0, True)
+            self.tracks.update("ais", mmsi, ob, t if t is not None else 0.0, ais_has_velocity(msg),
+                               ais_has_turn_rate(msg))
         elif kind == "OBSTACLE_DISTANCE" and "obstacle_distance" in self.m.inputs.obstacles:
             st = self.last_status
-            if st is not None:
-                from .obstacle_sources import clusters, ellipse_from_points, points_from_obstacle_distance
+            if st is not None:                   # placed with the latest estimated pose
                 n, e, yaw = st.estimate[:3]
-                pts = points_from_obstacle_distance(msg, n, e, yaw)
-                obs = [ellipse_from_points(c) for c in clusters(pts)]
-                self.tracks.update_unkeyed("range", obs, message_or(t, msg))
+                self.tracks.update_unkeyed("range", ellipses_from_obstacle_distance(msg, n, e, yaw),
+                                           message_or(t, msg))
         elif self.target_in.feed(msg):
             pass
 

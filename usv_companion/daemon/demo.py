@@ -86,13 +86,14 @@ def stop_process(proc: subprocess.Popen, timeout: float = 10.0):
 
 def run_demo(scenario_path: Path, out_dir: Path, speedup: float = 5.0, lockstep: bool = False,
              profile: str = "sitl_exact", timeout_factor: float = 2.0, after_catch_s: float = 3.0,
-             quiet: bool = False, plot: bool = True) -> tuple[int, dict]:
+             quiet: bool = False, plot: bool = True, port: Optional[int] = None,
+             sitl_args: tuple[str, ...] = ()) -> tuple[int, dict]:
     scenario = load_scenario(scenario_path)
     out_dir.mkdir(parents=True, exist_ok=True)
-    port = free_udp_port()
+    port = port or free_udp_port()
     truth_path = out_dir / "truth.json"
     limit = scenario.simulation.duration_s * timeout_factor
-    sitl = start_sitl(Path(scenario.source), port, truth_path, speedup, lockstep, limit + 5.0)
+    sitl = start_sitl(Path(scenario.source), port, truth_path, speedup, lockstep, limit + 5.0, sitl_args)
     mission = mission_for(scenario, f"udpin:127.0.0.1:{port}", profile, str(out_dir))
     runner = Runner(mission)
     t_wall0 = time.monotonic()
@@ -128,7 +129,8 @@ def run_demo(scenario_path: Path, out_dir: Path, speedup: float = 5.0, lockstep:
     result = {"scenario": scenario.name, "caught": truth.get("caught", False),
               "catch_time_s": truth.get("catch_time_s"), "collided": truth.get("collided", True),
               "collided_with": truth.get("collided_with", []), "min_clearance_m": truth.get("min_clearance_m", {}),
-              "daemon_counters": dict(runner.companion.counters), "sitl_stderr": (sitl.stderr.read() if sitl.stderr else ""),
+              "daemon_counters": dict(runner.companion.counters), "foreign_datagrams": runner.foreign,
+              "sitl_stderr": (sitl.stderr.read() if sitl.stderr else ""),
               "wall_time_s": time.monotonic() - t_wall0, "tlog": str(out_dir / f"{scenario_path.stem}.tlog"),
               "decisions": str(out_dir / f"{scenario_path.stem}.jsonl"), "truth": str(truth_path)}
     result["trajectories"] = [r for r in _records(Path(result["decisions"])) if r.get("type") == "switch"]

@@ -75,7 +75,7 @@ class OutputConfig:
 
 @dataclass(frozen=True)
 class SafetyConfig:
-    pose_stale_s: float = 0.5            # vehicle time without a new pose: thrust to zero
+    pose_stale_s: float = 0.3            # vehicle time without a new pose: thrust to zero
     watchdog_s: float = 1.0              # wall time without any message: thrust to zero
     geofence: tuple[tuple[float, float], ...] = ()
     arm: bool = False                    # arm the vehicle on start (default: a person arms it)

@@ -52,6 +52,7 @@ class Runner:
                                 robust_parsing=True, autoreconnect=True)
         except Exception as exc:                  # pymavlink raises many kinds on bad devices
             raise LinkSetupError(f"cannot open {self.device}: {exc}") from exc
+        self._lock_udp_peer()
         key = self._signing_key()
         if key is not None:
             allow = (lambda msg, link_id: True) if link.allow_unsigned else None
@@ -127,19 +128,39 @@ class Runner:
                 self.tlog.packet(self._stamp_us(), msg.get_msgbuf())
             self.send(self.companion.on_message(msg, wall))
 
-    def _track_peer(self, msg):
-        """Lock a listening UDP link to the autopilot's address.
+    def _lock_udp_peer(self):
+        """On a listening UDP link, talk to the autopilot's address only.
 
-        pymavlink's udpin replies to whoever sent the last datagram, so one stray packet
-        would redirect the thruster commands; here the first address that speaks for the
-        target system becomes the peer, and others are only counted.
+        pymavlink's udpin sends to every address that ever sent it a datagram, so a stray
+        sender would receive the thruster commands and could be taken for the vehicle; here
+        the first address that speaks for the target system becomes the peer, and datagrams
+        from elsewhere are parsed (a GCS may share the port) but counted as foreign.
         """
-        addr = getattr(self.conn, "last_address", None)
+        conn = self.conn
+        if not getattr(conn, "udp_server", False):
+            return
+        sock = conn.port
+
+        def recv(n=None):
+            try:
+                data, addr = sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                return ""
+            self._last_from = addr
+            return data
+
+        conn.recv = recv
+        conn.clients = set()
+        self._last_from = None
+
+    def _track_peer(self, msg):
+        addr = getattr(self, "_last_from", None)
         if addr is None:
             return
         if self._peer is None:
             if msg.get_type() != "BAD_DATA" and msg.get_srcSystem() == self.mission.link.target_system:
                 self._peer = addr
+                self.conn.clients = {addr}
         elif addr != self._peer:
             self.foreign += 1
 
@@ -162,8 +183,6 @@ class Runner:
         if conn is None:
             return
         mav = conn.mav
-        if self._peer is not None and hasattr(conn, "last_address"):
-            conn.last_address = self._peer
         for item in outgoing:
             own = mav.srcSystem
             if item.source_system is not None:

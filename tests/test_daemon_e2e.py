@@ -1,0 +1,102 @@
+"""End to end: the SITL as a separate process in lockstep, the daemon over UDP loopback,
+judged by the SITL's ground truth (hull against the real ellipses)."""
+
+import dataclasses
+import socket
+import threading
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import SCENARIOS
+from usv_companion.config import load_scenario
+from usv_companion.daemon.demo import free_udp_port, mission_for, run_demo
+from usv_companion.simulate import simulate
+
+
+def offline_sequence(path):
+    """The offline simulator's trajectory sequence with the daemon's planner settings."""
+    sc = load_scenario(path)
+    pilot = mission_for(sc, "udpin:127.0.0.1:1").pilot
+    sim = dataclasses.replace(sc.simulation, duration_s=sc.simulation.duration_s * 1.5)
+    m = simulate(dataclasses.replace(sc, pilot=pilot, simulation=sim), keep_log=False).metrics
+    return [(t["obstacle_id"], t["direction"]) for t in m["trajectories"]]
+
+
+def wire_sequence(res):
+    return [(t["obstacle_id"], t["direction"]) for t in res["trajectories"]]
+
+
+def with_sitl(tmp_path, name, sitl: dict):
+    """A copy of a shipped scenario with a `sitl:` section (vessel path made absolute)."""
+    doc = yaml.safe_load((SCENARIOS / f"{name}.yaml").read_text())
+    doc["vessel"] = str((SCENARIOS / doc["vessel"]).resolve())
+    doc["sitl"] = sitl
+    p = tmp_path / f"{name}.yaml"
+    p.write_text(yaml.safe_dump(doc))
+    return p
+
+
+@pytest.mark.parametrize("name", ["paper_sim_case1", "paper_sim_case2", "paper_experiment"])
+def test_paper_scenarios_over_mavlink_match_the_offline_sequence(tmp_path, name):
+    code, res = run_demo(SCENARIOS / f"{name}.yaml", tmp_path, lockstep=True, quiet=True, plot=False)
+    assert res["caught"] and not res["collided"], res
+    assert code == 0
+    assert wire_sequence(res) == offline_sequence(SCENARIOS / f"{name}.yaml")
+    assert not any(k.startswith("dropped") for k in res["daemon_counters"])
+
+
+def test_packet_loss_and_latency_cause_no_collision(tmp_path):
+    path = with_sitl(tmp_path, "paper_sim_case2", {"faults": {"packet_loss": 0.10, "latency_s": 0.05}})
+    code, res = run_demo(path, tmp_path, lockstep=True, quiet=True, plot=False,
+                         sitl_args=("--lockstep-timeout", "0.05"))
+    assert not res["collided"], res
+    assert res["caught"]
+
+
+def test_a_pose_cut_stops_the_propellers_within_half_a_second(tmp_path):
+    import json
+    path = with_sitl(tmp_path, "paper_sim_case2", {"faults": {"pose_dropouts": [{"start_s": 20.0, "end_s": 23.0}]},
+                                                   "truth_decimation_s": 0.02})
+    code, res = run_demo(path, tmp_path, lockstep=True, quiet=True, plot=False,
+                         sitl_args=("--lockstep-timeout", "0.05"))
+    truth = json.loads((tmp_path / "truth.json").read_text())
+    cols = truth["columns"]
+    rows = np.array(truth["trajectory"])
+    t, port, stbd = rows[:, cols.index("t")], rows[:, cols.index("port_n")], rows[:, cols.index("starboard_n")]
+    thrust = np.abs(port) + np.abs(stbd)
+    assert thrust[(t > 19.0) & (t < 20.0)].min() > 0.0              # driving before the cut
+    assert np.all(thrust[(t >= 20.5) & (t < 23.0)] == 0.0)          # zero within 0.5 s
+    assert thrust[(t > 23.5) & (t < 25.0)].max() > 0.0              # resumes
+    assert res["caught"] and not res["collided"]
+
+
+def test_garbage_datagrams_change_nothing(tmp_path):
+    port = free_udp_port()
+    stop = threading.Event()
+    rng = np.random.default_rng(3)
+
+    def spray():
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            for _ in range(20000):                                   # bounded
+                if stop.wait(0.002):
+                    return
+                junk = bytes(rng.integers(0, 256, int(rng.integers(1, 300)), dtype=np.uint8))
+                if rng.random() < 0.3:
+                    junk = b"\xfd" + junk                            # looks like MAVLink 2
+                s.sendto(junk, ("127.0.0.1", port))
+
+    th = threading.Thread(target=spray, daemon=True)
+    th.start()
+    try:
+        code, res = run_demo(SCENARIOS / "paper_experiment.yaml", tmp_path, lockstep=True, quiet=True,
+                             plot=False, port=port)
+    finally:
+        stop.set()
+        th.join()
+    summary = {k: res[k] for k in ("caught", "catch_time_s", "collided", "daemon_counters", "foreign_datagrams")}
+    assert res["caught"] and not res["collided"], summary
+    assert wire_sequence(res) == offline_sequence(SCENARIOS / "paper_experiment.yaml"), summary
+    assert res["daemon_counters"].get("bad_data", 0) > 100 and res["foreign_datagrams"] > 100, summary
+    assert not any(k.startswith("failsafe") for k in res["daemon_counters"]), summary
