@@ -30,7 +30,7 @@ output:
 safety:
   arm: false                    # a person arms the boat
   mode: null                    # and selects MANUAL
-  pose_stale_s: 0.5
+  pose_stale_s: 0.3
   watchdog_s: 1.0
   catch_radius_m: 1.0
   max_thrust_fraction: 0.6

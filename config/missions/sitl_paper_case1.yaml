@@ -18,7 +18,7 @@ output:
 safety:
   arm: true            # the SITL has no person to arm it
   mode: MANUAL
-  pose_stale_s: 0.5
+  pose_stale_s: 0.3
   watchdog_s: 1.0
 autopilot_params:
   MOT_SLEWRATE: 0      # Rover's throttle slew would lag the sliding-mode law

@@ -94,6 +94,7 @@ class Companion:
         self._skid_wanted = self._skid_param_names() if isinstance(self.profile, SkidSteerProfile) \
             and mission.output.skid.read_parameters else ()
         self._last_pose_t: Optional[float] = None
+        self.last_pose_msg = None
         self._last_named_t = -math.inf
         self._step_count = 0
         self._inside: set[int] = set()
@@ -131,6 +132,7 @@ class Companion:
                     self._streams_ok.add(msg.get_msgId())
                 got = self.pose_in.feed(msg)
                 if got is not None:
+                    self.last_pose_msg = msg
                     return self._control(*got)
                 return self._check_stale()
         except (BadInput, BadField) as exc:

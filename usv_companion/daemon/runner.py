@@ -42,6 +42,7 @@ class Runner:
         self.sent = 0
         self.received = 0
         self.foreign = 0                         # datagrams from other addresses than the peer
+        self.latencies_ns = None                 # set to a list to record pose -> command times
         self._peer = None
 
     # --- link -----------------------------------------------------------------------------
@@ -118,6 +119,7 @@ class Runner:
         conn = self.conn
         conn.select(self.tick_s)
         while True:
+            t0 = time.perf_counter_ns()
             msg = conn.recv_msg()
             if msg is None:
                 return
@@ -126,7 +128,10 @@ class Runner:
             wall = time.monotonic()
             if self.tlog is not None and msg.get_type() != "BAD_DATA":
                 self.tlog.packet(self._stamp_us(), msg.get_msgbuf())
-            self.send(self.companion.on_message(msg, wall))
+            out = self.companion.on_message(msg, wall)
+            self.send(out)
+            if self.latencies_ns is not None and out and self.companion.last_pose_msg is msg:
+                self.latencies_ns.append(time.perf_counter_ns() - t0)
 
     def _lock_udp_peer(self):
         """On a listening UDP link, talk to the autopilot's address only.
