@@ -34,7 +34,8 @@ from .tracks import ObstacleTracks
 
 log = logging.getLogger(__name__)
 
-POSE_MESSAGES = {"odometry": (d.MAVLINK_MSG_ID_ODOMETRY,),
+POSE_MESSAGES = {"camera": (d.MAVLINK_MSG_ID_ATTITUDE,),     # the autopilot's clock, for stamping
+                 "odometry": (d.MAVLINK_MSG_ID_ODOMETRY,),
                  "local_position": (d.MAVLINK_MSG_ID_LOCAL_POSITION_NED, d.MAVLINK_MSG_ID_ATTITUDE),
                  "global_position": (d.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, d.MAVLINK_MSG_ID_ATTITUDE)}
 #: the Rover modes in which each output profile moves the boat
@@ -158,6 +159,24 @@ class Companion:
         out += self._setup(wall)
         return out
 
+    def on_camera(self, obs, wall: float) -> list[Outgoing]:
+        """A new camera Observation: target and pose as configured; a pose steps the Pilot.
+
+        It is stamped with the vehicle time of its arrival (strictly after the last pose)."""
+        now = self.clock.now
+        if now is None:
+            self.counters["camera_before_clock"] += 1
+            return []
+        t = now if self._last_pose_t is None else max(now, self._last_pose_t + 1e-3)
+        if self.m.inputs.target == "camera" and obs.target is not None:
+            self.target_in.state, self.target_in.t = obs.target, t
+        if self.m.inputs.pose != "camera":
+            return []
+        if obs.pose is None:
+            self.counters["camera_no_pose"] += 1
+            return self._check_stale()
+        return self._control(t, obs.pose)
+
     def on_stop(self, wall: float) -> list[Outgoing]:
         """Zero thrust, then hand control back (called on SIGINT/SIGTERM and at exit)."""
         self._record("event", event="stop")
@@ -192,8 +211,8 @@ class Companion:
         obs = list(self.tracks.active(t) if self.m.inputs.merge_touching else self.tracks.extrapolated(t))
         if "chart" in self.m.inputs.obstacles:
             obs += list(self.m.inputs.chart)
-        if self.camera is not None:
-            obs += self.camera.obstacles(t)
+        if self.camera is not None and "camera" in self.m.inputs.obstacles:
+            obs += self.camera.obstacles_at(t)
         return obs
 
     def _set_origin(self, origin: Origin, source: str):

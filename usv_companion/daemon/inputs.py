@@ -138,7 +138,7 @@ class TargetInput:
     def feed(self, msg) -> bool:
         """Take a message; True when it updated the target."""
         kind = msg.get_type()
-        if self.origin is None:
+        if self.origin is None or self.source in ("camera", "mission"):
             return False
         if self.source == "follow_target" and kind == "FOLLOW_TARGET":
             if not msg.est_capabilities & 1:

@@ -32,6 +32,10 @@ class Runner:
                  camera=None, tick_s: float = 0.02):
         self.mission = mission
         self.device = device or mission.link.connect
+        if camera is None and mission.inputs.camera is not None:
+            from .camera_input import CameraInput
+            camera = CameraInput(mission.inputs.camera, mission.source)
+        self.camera = camera
         self.companion = Companion(mission, camera=camera)
         self.tick_s = tick_s
         self._stop = threading.Event()
@@ -54,6 +58,8 @@ class Runner:
         except Exception as exc:                  # pymavlink raises many kinds on bad devices
             raise LinkSetupError(f"cannot open {self.device}: {exc}") from exc
         self._lock_udp_peer()
+        if self.camera is not None and self.camera.thread is None:
+            self.camera.start()
         key = self._signing_key()
         if key is not None:
             allow = (lambda msg, link_id: True) if link.allow_unsigned else None
@@ -78,6 +84,8 @@ class Runner:
             finally:
                 self.conn.close()
                 self.conn = None
+        if self.camera is not None:
+            self.camera.stop()
         self._flush_records()
         for w in (self.tlog, self.jsonl):
             if w is not None:
@@ -105,6 +113,10 @@ class Runner:
                 self._reconnect()
                 continue
             now = time.monotonic()
+            if self.camera is not None:
+                obs = self.camera.poll()
+                if obs is not None:
+                    self.send(self.companion.on_camera(obs, now))
             if now >= next_tick:
                 next_tick = now + self.tick_s
                 self.send(self.companion.on_tick(now))
