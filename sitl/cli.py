@@ -39,6 +39,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, metavar="S", help="stop after S simulated seconds")
     p.add_argument("--signing-key-file", metavar="F",
                    help=f"MAVLink 2 signing key: 64 hex digits or a passphrase (also ${ENV_KEY})")
+    p.add_argument("--camera", metavar="[HOST:]PORT", nargs="?", const="127.0.0.1:8554",
+                   help="serve an overhead camera of the scene as MJPEG at http://HOST:PORT/stream.mjpg "
+                        "(settings: the scenario's sitl.camera section); default 127.0.0.1:8554")
+    p.add_argument("--camera-record", metavar="DIR", help="also write every camera frame to DIR")
     p.add_argument("-v", "--verbose", action="count", default=0)
     p.add_argument("-q", "--quiet", action="store_true")
     return p
@@ -61,6 +65,25 @@ def _signing_key(args) -> bytes | None:
 
 class _BadInput(Exception):
     pass
+
+
+def _camera(args, scenario, cfg):
+    """The --camera IP camera (sitl.camera.SitlCamera), started, or None."""
+    if args.camera is None:
+        return None
+    from .camera import CameraSettings, SitlCamera
+    host, _, port = args.camera.rpartition(":")
+    try:
+        port_n = int(port)
+    except ValueError:
+        raise _BadInput(f"--camera: expected [HOST:]PORT, got {args.camera!r}") from None
+    cam = SitlCamera(scenario, cfg.camera or CameraSettings(), host or "127.0.0.1", port_n,
+                     record_dir=args.camera_record)
+    try:
+        cam.start()
+    except OSError as exc:
+        raise _BadInput(f"--camera: cannot serve on {args.camera} ({exc.strerror})") from None
+    return cam
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -87,10 +110,12 @@ def main(argv: list[str] | None = None) -> int:
         cfg = sitl_config(scenario)
         key = _signing_key(args)
         seed = scenario.simulation.seed if args.seed is None else args.seed
+        camera = _camera(args, scenario, cfg)
         runner = Runner(scenario, cfg, seed, args.out or ["udp:127.0.0.1:14550"],
                         lockstep=args.lockstep, speedup=args.speedup,
                         lockstep_timeout_s=args.lockstep_timeout, truth_path=args.truth,
-                        signing_key=key, truth_every_s=args.truth_every, duration_s=args.duration)
+                        signing_key=key, truth_every_s=args.truth_every, duration_s=args.duration,
+                        camera=camera)
     except ConfigError as exc:
         print(f"usv-sitl: {exc}", file=sys.stderr)
         return 2
@@ -107,6 +132,8 @@ def main(argv: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, _stop)
     signal.signal(signal.SIGTERM, _stop)
+    if camera is not None:
+        print(f"usv-sitl: camera at {camera.url}", file=sys.stderr, flush=True)
     mode = "lockstep" if args.lockstep else f"x{args.speedup:g}"
     print(f"usv-sitl: {scenario.name} ({mode}, seed {seed}) on {', '.join(ep.device for ep in runner.endpoints)}",
           file=sys.stderr, flush=True)
@@ -123,6 +150,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"usv-sitl: stopped at t={runner.world.t:.3f} s; bad input ignored: {bad}",
               file=sys.stderr, flush=True)
         runner.close()
+        if camera is not None:
+            camera.stop()
     return code
 
 

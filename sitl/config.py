@@ -143,6 +143,7 @@ class SitlConfig:
     faults: Faults = field(default_factory=Faults)
     params: dict = field(default_factory=dict)        # initial vehicle parameter values
     truth_decimation_s: float = 0.1
+    camera: Optional[object] = None                   # sitl.camera.CameraSettings, for --camera
 
     @property
     def pose_hz(self) -> float:
@@ -176,9 +177,13 @@ def sitl_config(scenario: Scenario) -> SitlConfig:
     faults = _faults(sec.section("faults"))
     params = _params(sec.section("params"))
     decim = sec.number("truth_decimation_s", 0.1, positive=True)
+    camera = None
+    if sec.has("camera"):
+        from .camera import camera_settings_from      # OpenCV only when a camera is configured
+        camera = camera_settings_from(sec.section("camera"))
     sec.done()
     return SitlConfig(rate, sim.control_period_s, home, epoch, streams, ellipse, follow, ais, rng,
-                      current, wind, waves, noise, faults, params, decim)
+                      current, wind, waves, noise, faults, params, decim, camera)
 
 
 def _home(s: Section) -> Home:

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Optional
 
 from usv_companion.config import ConfigError
+from usv_companion.core.types import Pose
 from usv_companion.mavlink import dialect as d
 from usv_companion.scenario import Scenario
 
@@ -48,8 +49,9 @@ class Runner:
     def __init__(self, scenario: Scenario, cfg: SitlConfig, seed: int, devices: list[str],
                  lockstep: bool = False, speedup: float = 1.0, lockstep_timeout_s: float = 0.5,
                  truth_path: Optional[str] = None, signing_key: Optional[bytes] = None,
-                 truth_every_s: float = 1.0, duration_s: Optional[float] = None):
+                 truth_every_s: float = 1.0, duration_s: Optional[float] = None, camera=None):
         self.scenario, self.cfg, self.seed = scenario, cfg, seed
+        self.camera = camera                     # sitl.camera.SitlCamera, fed the true pose
         self.world = World(scenario, cfg, seed)
         self.params = ParamTable()
         self._init_params()
@@ -87,6 +89,7 @@ class Runner:
         self._last_truth_wall = time.monotonic()
         self.advances = 0
         self._measure()
+        self._feed_camera()
 
     # --- parameters ---------------------------------------------------------------------
     def _init_params(self):
@@ -158,9 +161,15 @@ class Runner:
         w.advance(port, stbd)
         self.advances += 1
         self._measure()
+        self._feed_camera()
         if self.clock.lockstep:
             self.clock.advanced()
         self.publish()
+
+    def _feed_camera(self):
+        if self.camera is not None:
+            n, e, yaw = self.world.plant.pose
+            self.camera.update(self.world.t_us * 1e-6, Pose(n, e, yaw))
 
     def build(self, msg_id: int) -> list:
         msgs = self._memo.get(msg_id)

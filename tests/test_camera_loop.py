@@ -1,0 +1,53 @@
+"""The paper's experiment closed through images: the SITL renders an overhead camera and
+serves it as MJPEG; the daemon's tracker reads the stream (vessel, target and obstacles from
+the picture, calibrated from the pool's LEDs), and its commands go back to the SITL over
+MAVLink. Judged by the SITL's ground truth. Real time (an IP camera has no lockstep)."""
+
+import dataclasses
+import json
+import socket
+
+from conftest import SCENARIOS
+from sitl.camera import CameraSettings
+from usv_companion.config import load_scenario
+from usv_companion.daemon.demo import free_udp_port, mission_for, start_sitl, stop_process
+from usv_companion.daemon.runner import Runner
+
+
+def free_tcp_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_experiment_closes_the_loop_through_the_camera(tmp_path):
+    path = SCENARIOS / "paper_experiment.yaml"
+    scenario = load_scenario(path)
+    udp, http = free_udp_port(), free_tcp_port()
+    leds = [{"north_m": n, "east_m": e} for n, e in CameraSettings().calibration_leds]
+    camera = {"source": f"http://127.0.0.1:{http}/stream.mjpg", "reconnect_s": 0.2,
+              "calibration": {"leds": {"colour": "cyan", "points": leds}}}
+    base = mission_for(scenario, f"udpin:127.0.0.1:{udp}", "sitl_exact", str(tmp_path))
+    mission = dataclasses.replace(base, inputs=dataclasses.replace(
+        base.inputs, pose="camera", target="camera", obstacles=("camera",), camera=camera))
+    sitl = start_sitl(path, udp, tmp_path / "truth.json", 1.0, False, 60.0, ("--camera", f"127.0.0.1:{http}"))
+    runner = Runner(mission)
+    try:
+        runner.open()
+
+        def done(c):
+            t = c.clock.now or 0.0
+            return sitl.poll() is not None or t > 45.0 or (c.caught_t is not None and t > c.caught_t + 2.0)
+
+        runner.run(until=done)
+        counters = dict(runner.companion.counters)
+        steps = runner.companion._step_count
+        seen = {o.id for o in runner.camera.obstacles}
+    finally:
+        runner.close()
+        stop_process(sitl)
+    truth = json.loads((tmp_path / "truth.json").read_text())
+    assert steps > 200, counters                      # ~16 camera poses a second
+    assert len(seen) == 3, seen                       # the three obstacles, from the picture
+    assert truth["caught"] and not truth["collided"], {k: truth[k] for k in ("caught", "collided", "min_clearance_m")}
+    assert truth["catch_time_s"] < 40.0, truth["catch_time_s"]
