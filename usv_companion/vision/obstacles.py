@@ -21,6 +21,8 @@ from typing import Optional
 import cv2
 import numpy as np
 
+from .tracks import wrap_half_pi
+
 
 @dataclass(frozen=True)
 class EllipseFit:
@@ -44,21 +46,11 @@ class EllipseFit:
         return (u / self.a) ** 2 + (v / self.b) ** 2 <= 1.0 + tol
 
 
-def _wrap_half_pi(x: float) -> float:
-    """Angle modulo pi, into (-pi/2, pi/2]."""
-    x = math.fmod(x, math.pi)
-    if x <= -math.pi / 2:
-        x += math.pi
-    elif x > math.pi / 2:
-        x -= math.pi
-    return x
-
-
 def _from_shape(cn: float, ce: float, cov: np.ndarray) -> tuple[float, float, float, np.ndarray]:
     """Principal axes of a 2x2 (north, east) matrix: (major var, minor var, orientation, rotation)."""
     w, V = np.linalg.eigh(cov)
     major = V[:, 1]
-    theta = _wrap_half_pi(math.atan2(major[1], major[0]))
+    theta = wrap_half_pi(math.atan2(major[1], major[0]))
     return float(w[1]), float(w[0]), theta, V
 
 

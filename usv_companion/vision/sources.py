@@ -36,15 +36,29 @@ class Frame:
 
 class FrameSource:
     """An iterator of Frames. `read()` returns the next Frame, or None when none is ready (a live
-    source that dropped out: it keeps trying) or at the end (`ended` is then True)."""
+    source that dropped out: it keeps trying) or at the end (`ended` is then True).
+
+    Subclasses set `_closing` (a threading.Event) and `_start` (None) in their constructor."""
 
     ended: bool = False
+    _closing: threading.Event
+    _start: Optional[float] = None
 
     def read(self) -> Optional[Frame]:
         raise NotImplementedError
 
     def interrupt(self):
         """Make a blocked or waiting `read()` return soon (safe from any thread)."""
+        self._closing.set()
+
+    def _pace(self, ts: float):
+        """Wait until stream time `ts` is due on the wall clock (realtime delivery)."""
+        now = time.monotonic()
+        if self._start is None:
+            self._start = now - ts
+        delay = self._start + ts - now
+        if delay > 0:
+            self._closing.wait(delay)
 
     def close(self):
         """Release the source (from the reading thread, or when no read is under way)."""
@@ -125,17 +139,6 @@ class VideoSource(FrameSource):
         self._index += 1
         return frame
 
-    def _pace(self, ts: float):
-        now = time.monotonic()
-        if self._start is None:
-            self._start = now - ts
-        delay = self._start + ts - now
-        if delay > 0:
-            self._closing.wait(delay)
-
-    def interrupt(self):
-        self._closing.set()
-
     def close(self):
         self._closing.set()
         if self._cap is not None:
@@ -200,17 +203,6 @@ class FolderSource(FrameSource):
         frame = Frame(img, ts, self._i)
         self._i += 1
         return frame
-
-    def _pace(self, ts: float):
-        now = time.monotonic()
-        if self._start is None:
-            self._start = now - ts
-        delay = self._start + ts - now
-        if delay > 0:
-            self._closing.wait(delay)
-
-    def interrupt(self):
-        self._closing.set()
 
     def close(self):
         self._closing.set()
