@@ -80,3 +80,34 @@ def test_cli_reports_bad_input_with_exit_code_2_and_no_traceback(tmp_path):
                        capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 2
     assert "planner.speed_cap" in r.stderr and str(p) in r.stderr and "Traceback" not in r.stderr
+
+
+MISSIONS = ROOT / "config" / "missions"
+
+
+@pytest.mark.parametrize("path", sorted(MISSIONS.glob("*.yaml")), ids=lambda p: p.stem)
+def test_shipped_missions_load(path):
+    from usv_companion.daemon.mission import load_mission
+    m = load_mission(path)
+    assert m.output.profile and m.link.component_id == 191
+    if m.inputs.camera is not None:
+        from usv_companion.daemon.camera_input import CameraInput
+        assert CameraInput(m.inputs.camera, m.source).cfg.source.spec
+
+
+@pytest.mark.parametrize("extra,key,words", [
+    ("output: {profile: warp_drive}\n", "output.profile", "one of"),
+    ("inputs: {pose: sonar}\n", "inputs.pose", "one of"),
+    ("inputs: {target: system}\n", "inputs.target_system", "is required"),
+    ("inputs: {pose: camera}\n", "inputs.camera", "is required"),
+    ("safety: {mode: WARP}\n", "safety.mode", "unknown Rover mode"),
+    ("safety: {geofence: [[0, 0], [1, 1]]}\n", "safety.geofence", "at least 3"),
+    ("autopilot_params: {mot_slewrate: 0}\n", "autopilot_params.mot_slewrate", "upper-case"),
+    ("link: {conect: udpin:0.0.0.0:1}\n", "link.conect", "unknown key"),
+])
+def test_mission_mistakes_name_file_key_and_expectation(tmp_path, extra, key, words):
+    from usv_companion.daemon.mission import load_mission
+    p = write(tmp_path, f"vessel: {VESSELS / 'paper_usv.yaml'}\n" + extra, "m.yaml")
+    with pytest.raises(ConfigError) as exc:
+        load_mission(p)
+    assert exc.value.key == key and words in exc.value.expected and str(p) in str(exc.value)
