@@ -243,7 +243,7 @@ def test_body_frame_rotates_with_heading_and_global_legacy_option():
 def test_increment_vs_increment_f_and_offsets():
     a = points_from_obstacle_distance(scan(POSE, OBS, use_float=False), *POSE)
     b = points_from_obstacle_distance(scan(POSE, OBS, use_float=True), *POSE)
-    assert a == pytest.approx(b)
+    assert np.allclose(a, b) and len(a) == len(b)
     # increment_f wins over increment when both are set
     msg = scan(POSE, OBS, step=2.5, offset=-90.0, use_float=True)
     msg.increment = 5
@@ -270,7 +270,7 @@ def test_sentinels_and_limits():
     expect = [(5.0 * math.cos(math.radians(5)), 5.0 * math.sin(math.radians(5))),
               (0.2 * math.cos(math.radians(10)), 0.2 * math.sin(math.radians(10))),
               (20.0 * math.cos(math.radians(20)), 20.0 * math.sin(math.radians(20)))]
-    assert pts == pytest.approx(expect)
+    assert len(pts) == len(expect) and np.allclose(pts, expect)
     assert len(points_from_obstacle_distance(msg, 0.0, 0.0, 0.0, touching=False)) == 2
 
 

@@ -42,6 +42,7 @@ class StateEstimator:
                             c.current_sigma ** 2 if c.estimate_current else 0.0,
                             c.current_sigma ** 2 if c.estimate_current else 0.0])
         self._F = np.eye(8)
+        self._updates = 0
         self._Sinv = np.zeros((3, 3))
 
     @property
@@ -118,4 +119,7 @@ class StateEstimator:
         self.x = [xi + di for xi, di in zip(x, dx)]
         self.x[2] = wrap_angle(self.x[2])
         P = P - K @ PHt.T
-        self.P = 0.5 * (P + P.T)
+        self._updates += 1
+        if self._updates % 32 == 0:              # rounding makes P drift from symmetry, slowly
+            P = 0.5 * (P + P.T)
+        self.P = P
