@@ -8,7 +8,8 @@ rate continuously into the new field.
 
 Safety filter (not in the paper): each field sees one obstacle, so on the way to the next limit
 cycle the desired path may cut through an obstacle it has just left or passes close by. For
-every other ellipse within `barrier_range_m`, the desired velocity is corrected minimally along
+every other ellipse within `barrier_range_m` (at least 1.5 speed_cap / barrier_rate, beyond
+which the filter cannot act), the desired velocity is corrected minimally along
 the ellipse's gradient so that d ell/dt >= -barrier_rate * ell (a control barrier function; near
 the boundary this limits the approach speed to barrier_rate times the distance). The active
 ellipse is filtered only from inside, so a vessel pushed into it steers out at that rate. Set
@@ -57,7 +58,7 @@ class PlannerConfig:
     urgent_distance_m: float = 0.0
     barrier_rate: float = 2.0          # 1/s; 0 disables the safety filter on other obstacles
     barrier_margin_m: float = 0.02     # the filter keeps this far outside the inflated ellipses
-    barrier_range_m: float = 3.0       # obstacles nearer than this are filtered
+    barrier_range_m: float = 0.5       # obstacles nearer than this are filtered (see above)
 
 
 @dataclass(frozen=True)
@@ -202,21 +203,34 @@ class Planner:
         return False
 
     def _scan(self, north, east, target, obstacles, current):
-        """(blocking (inflated obstacle, s) pairs, current inflated obstacle, nearby ones)."""
+        """(blocking (inflated obstacle, s) pairs, current inflated obstacle, nearby ones).
+
+        One pass per ellipse, sharing its rotation between the line-of-sight quadratic
+        (geometry.segment_entry), the target-inside and inside-pointing-out rules (`_blocks`)
+        and the safety filter's distance bound."""
         cfg = self.config
-        shrink = cfg.reengage_shrink
-        reach = cfg.barrier_range_m + cfg.barrier_margin_m + cfg.inflation_m
+        infl = cfg.inflation_m
+        reach = self._reach()
         hits, cur_ob, near = [], None, []
+        tn, te = target.north, target.east
         for raw in obstacles:
-            ob = raw.inflated(cfg.inflation_m)
+            ob = raw.inflated(infl)
+            c, s_ = math.cos(ob.orientation), math.sin(ob.orientation)
+            x1, x2, y1, y2 = north - ob.north, east - ob.east, tn - ob.north, te - ob.east
+            a, b = ob.a, ob.b
             if ob.id == current:
                 cur_ob = ob
-            elif math.hypot(ob.north - north, ob.east - east) < raw.a + reach:
-                near.append(ob)
-            test = ob if ob.id != self._released_id else _shrunk(ob, shrink)
-            s = segment_entry(test, north, east, target.north, target.east)
-            if s is not None and self._blocks(test, north, east, target, s) is not None:
-                hits.append((ob, s))
+            else:
+                u, v = (c * x1 + s_ * x2) / a, (-s_ * x1 + c * x2) / b
+                if b * max(math.sqrt(u * u + v * v) - 1.0, 0.0) < reach:
+                    near.append(ob)
+            if ob.id == self._released_id:
+                a, b = a * cfg.reengage_shrink, b * cfg.reengage_shrink
+            u0, v0 = (c * x1 + s_ * x2) / a, (-s_ * x1 + c * x2) / b
+            u1, v1 = (c * y1 + s_ * y2) / a, (-s_ * y1 + c * y2) / b
+            entry = _entry(u0, v0, u1, v1)
+            if entry is not None and _blocking(u0, v0, u1, v1, entry):
+                hits.append((ob, entry))
         return hits, cur_ob, near
 
     def _scan_vectorised(self, north, east, target, obs: ObstacleSet, current):
@@ -237,22 +251,28 @@ class Planner:
             if self._blocks(test, north, east, target, float(s[i])) is not None:
                 hits.append((ob, float(s[i])))
         cur_ob = obs[obs.index[current]].inflated(infl) if current in obs.index else None
-        reach = cfg.barrier_range_m + cfg.barrier_margin_m + infl
-        close = np.hypot(obs.north - north, obs.east - east) < obs.a + reach
+        reach = self._reach()
+        x1, x2 = north - obs.north, east - obs.east
+        u = (obs.cos * x1 + obs.sin * x2) / (obs.a + infl)
+        v = (-obs.sin * x1 + obs.cos * x2) / (obs.b + infl)
+        rho = np.sqrt(u * u + v * v)
+        close = (obs.b + infl) * np.maximum(rho - 1.0, 0.0) < reach
         near = [obs[i].inflated(infl) for i in np.flatnonzero(close).tolist() if obs[i].id != current]
         return hits, cur_ob, near
+
+    def _reach(self) -> float:
+        """How far (m) from an ellipse the safety filter must watch it."""
+        cfg = self.config
+        if cfg.barrier_rate <= 0.0:
+            return -1.0
+        return max(cfg.barrier_range_m, 1.5 * cfg.speed_cap_mps / cfg.barrier_rate) + cfg.barrier_margin_m
 
     @staticmethod
     def _blocks(ob: EllipseObstacle, north, east, target, s: float) -> Optional[float]:
         """Apply the inside-the-ellipse and target-inside rules to a raw LOS entry."""
-        tu, tv = normalised(ob, target.north, target.east)
-        if tu * tu + tv * tv <= 1.0:
-            return None                       # target inside: the ellipse cannot be avoided
-        if s == 0.0:
-            u0, v0 = normalised(ob, north, east)
-            if u0 * (tu - u0) + v0 * (tv - v0) >= 0.0:
-                return None                   # inside, but the LOS points outward
-        return s
+        u0, v0 = normalised(ob, north, east)
+        u1, v1 = normalised(ob, target.north, target.east)
+        return s if _blocking(u0, v0, u1, v1, s) else None
 
     def _watch(self, t: float, near: list[EllipseObstacle], active: Optional[EllipseObstacle]):
         """Hand the safety filter the other ellipses near the vessel (inflated by its margin),
@@ -305,6 +325,35 @@ class Planner:
 
     def _refresh_target(self, t: float, target: TargetState):
         self._field = TargetField(target, t, self._field.gain)
+
+
+def _entry(u0: float, v0: float, u1: float, v1: float) -> Optional[float]:
+    """geometry.segment_entry in the ellipse's normalised frame (vessel u0,v0; target u1,v1)."""
+    C = u0 * u0 + v0 * v0 - 1.0
+    if C <= 0.0:
+        return 0.0
+    du, dv = u1 - u0, v1 - v0
+    A = du * du + dv * dv
+    if A == 0.0:
+        return None
+    B = u0 * du + v0 * dv
+    disc = B * B - A * C
+    if disc < 0.0:
+        return None
+    s = (-B - math.sqrt(disc)) / A
+    return s if 0.0 <= s <= 1.0 else None
+
+
+def _blocking(u0: float, v0: float, u1: float, v1: float, s: float) -> bool:
+    """An entry blocks unless the target is inside (the ellipse cannot be avoided) or the
+    vessel is inside with the line of sight pointing out. The distance bound used for the
+    safety filter, (rho - 1) b at normalised radius rho, holds because the ellipse grown by
+    d lies inside the ellipse scaled by 1 + d/b."""
+    if u1 * u1 + v1 * v1 <= 1.0:
+        return False
+    if s == 0.0 and u0 * (u1 - u0) + v0 * (v1 - v0) >= 0.0:
+        return False
+    return True
 
 
 def _shrunk(ob: EllipseObstacle, factor: float) -> EllipseObstacle:
