@@ -100,3 +100,55 @@ def test_garbage_datagrams_change_nothing(tmp_path):
     assert wire_sequence(res) == offline_sequence(SCENARIOS / "paper_experiment.yaml"), summary
     assert res["daemon_counters"].get("bad_data", 0) > 100 and res["foreign_datagrams"] > 100, summary
     assert not any(k.startswith("failsafe") for k in res["daemon_counters"]), summary
+
+
+def test_the_daemon_reconnects_when_the_vehicle_restarts(tmp_path):
+    """TCP link: the SITL dies and a new one starts on the same port (its clock from zero);
+    the daemon reconnects, notices the restart, and flies on."""
+    import subprocess
+    import sys
+    import time
+
+    from usv_companion.daemon.demo import stop_process
+    from usv_companion.daemon.runner import Runner
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+
+    def sitl(truth):
+        proc = subprocess.Popen([sys.executable, "-m", "sitl.cli", str(SCENARIOS / "paper_sim_case2.yaml"),
+                                 "--speedup", "2", "--out", f"tcpin:127.0.0.1:{port}", "--truth", str(truth), "-q"],
+                                stderr=subprocess.DEVNULL)
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline:                     # bounded wait for its listener
+            try:
+                with socket.create_connection(("127.0.0.1", port), 0.2):
+                    return proc
+            except OSError:
+                proc.poll()
+            time.sleep(0.05)
+        stop_process(proc)
+        raise AssertionError("SITL did not listen")
+
+    first = sitl(tmp_path / "t1.json")
+    runner = Runner(mission_for(load_scenario(SCENARIOS / "paper_sim_case2.yaml"), f"tcp:127.0.0.1:{port}"))
+    second = None
+    try:
+        runner.open()
+        runner.run(until=lambda c: (c.clock.now or 0.0) > 4.0)
+        before = runner.companion._step_count
+        stop_process(first)
+        second = sitl(tmp_path / "t2.json")
+        t0 = time.monotonic()
+        runner.run(until=lambda c: (c.clock.reboots > 0 and (c.clock.now or 0.0) > 3.0) or time.monotonic() - t0 > 60)
+        after = runner.companion._step_count
+    finally:
+        runner.close()
+        stop_process(first)
+        if second is not None:
+            stop_process(second)
+    assert runner.companion.clock.reboots == 1
+    assert after - before > 200                                # ~100 commands a second again
+    import json
+    assert json.loads((tmp_path / "t2.json").read_text())["path_length_m"] > 0.2

@@ -112,7 +112,10 @@ class Companion:
         from_autopilot = src[0] == link.target_system and (link.target_component in (0, src[1]))
         try:
             if from_autopilot:
+                reboots = self.clock.reboots
                 self.clock.observe(msg)
+                if self.clock.reboots != reboots:
+                    self._on_autopilot_restart()
                 if kind == "HEARTBEAT":
                     return self._on_heartbeat(msg, wall)
                 if kind == "PARAM_VALUE":
@@ -317,6 +320,20 @@ class Companion:
         self.pilot.resume()
         self._record("event", t=t, event="resumed", after=why)
         return [self._text(d.MAV_SEVERITY_NOTICE, f"USV resumed after {why}")]
+
+    def _on_autopilot_restart(self):
+        """The vehicle's clock jumped back: it rebooted (or a new simulator started). Start
+        the estimate, pose ordering and obstacle tracks afresh and redo the handshake."""
+        log.warning("autopilot clock went back to %.3f s: restarting", self.clock.now)
+        self._record("event", t=self.clock.now, event="autopilot_restart")
+        self.pilot.resume()
+        self.pose_in.last_t = None
+        self._last_pose_t = None
+        self.tracks = ObstacleTracks(expire_after_s=self.m.inputs.obstacle_expiry_s,
+                                     merge_margin_m=self.m.pilot.planner.inflation_m)
+        self._streams_ok.clear()
+        self._params_pending = dict(self.m.autopilot_params)
+        self._next.clear()
 
     # --- autopilot handshake --------------------------------------------------------------
     def _on_heartbeat(self, msg, wall: float) -> list[Outgoing]:

@@ -60,7 +60,7 @@ class VehicleClock:
         t = message_time_s(msg)
         if t is None:
             return self.now
-        if self.now is not None and t < self.now - 5.0:
+        if self.now is not None and t < self.now - 1.0:
             self.reboots += 1                    # the autopilot restarted: follow its clock
             self.now = t
         elif self.now is None or t > self.now:

@@ -129,6 +129,9 @@ class Runner:
 
     def _pump(self):
         conn = self.conn
+        port = getattr(conn, "port", None)
+        if port is not None and hasattr(port, "fileno") and conn.fd != port.fileno():
+            conn.fd = port.fileno()              # pymavlink's TCP reconnect opened a new socket
         conn.select(self.tick_s)
         while True:
             t0 = time.perf_counter_ns()
