@@ -152,3 +152,70 @@ def test_the_daemon_reconnects_when_the_vehicle_restarts(tmp_path):
     assert after - before > 200                                # ~100 commands a second again
     import json
     assert json.loads((tmp_path / "t2.json").read_text())["path_length_m"] > 0.2
+
+
+def test_run_command_flies_and_stops_on_sigterm(tmp_path):
+    """`usv-companion run` as its own process against `usv-sitl` (lockstep): it flies, and on
+    SIGTERM it sends zero thrust before exiting 0."""
+    import json
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from usv_companion.daemon.demo import start_sitl, stop_process
+
+    port = free_udp_port()
+    mission = tmp_path / "mission.yaml"
+    mission.write_text(yaml.safe_dump({
+        "vessel": str((SCENARIOS / "../vessels/paper_usv.yaml").resolve()),
+        "link": {"connect": f"udpin:127.0.0.1:{port}", "stream_rate_hz": 100},
+        "inputs": {"pose": "odometry", "target": "follow_target", "obstacles": ["ellipse"]},
+        "output": {"profile": "ardupilot_skid"},
+        "safety": {"arm": True, "mode": "MANUAL"},
+        "autopilot_params": {"MOT_SLEWRATE": 0},
+        "planner": {"hull_margin_m": 0.0},
+        "logs": {"directory": str(tmp_path)}}))
+    truth = tmp_path / "truth.json"
+    sitl = start_sitl(SCENARIOS / "paper_sim_case2.yaml", port, truth, None, True, 200.0,
+                      ("--lockstep-timeout", "0.2", "--truth-every", "0.2"))
+    daemon = subprocess.Popen([sys.executable, "-m", "usv_companion.cli", "run", "--config", str(mission)],
+                              stderr=subprocess.PIPE, text=True)
+    def sim_time():
+        try:
+            return json.loads(truth.read_text()).get("sim_time_s", 0.0)
+        except (OSError, ValueError):
+            return 0.0
+
+    def wait_for(pred, seconds):                               # bounded polling of the truth file
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline and not pred():
+            time.sleep(0.1)
+        return pred()
+
+    try:
+        assert wait_for(lambda: sim_time() > 10.0, 60.0)
+        daemon.send_signal(signal.SIGTERM)
+        code = daemon.wait(20.0)
+        err = daemon.stderr.read()
+        stopped_at = sim_time()
+        assert wait_for(lambda: sim_time() > stopped_at + 0.5, 30.0)   # SITL steps on its timeout
+    finally:
+        if daemon.poll() is None:
+            daemon.kill()
+        stop_process(sitl)
+    doc = json.loads(truth.read_text())
+    cols, rows = doc["columns"], doc["trajectory"]
+    assert code == 0, err
+    assert doc["path_length_m"] > 0.3 and not doc["collided"]
+    last = rows[-1]
+    assert last[cols.index("port_n")] == 0.0 and last[cols.index("starboard_n")] == 0.0, err
+    assert (tmp_path / "mission.tlog").stat().st_size > 10000 and (tmp_path / "mission.jsonl").exists()
+
+
+def test_signed_link(tmp_path, monkeypatch):
+    """MAVLink 2 signing on both ends (the same passphrase): the mission flies as before."""
+    monkeypatch.setenv("USV_SIGNING_KEY", "correct horse")
+    monkeypatch.setenv("USV_SITL_SIGNING_KEY", "correct horse")
+    code, res = run_demo(SCENARIOS / "paper_experiment.yaml", tmp_path, lockstep=True, quiet=True, plot=False)
+    assert code == 0 and res["caught"] and not res["collided"]
