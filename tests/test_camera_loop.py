@@ -41,7 +41,7 @@ def test_experiment_closes_the_loop_through_the_camera(tmp_path):
 
         runner.run(until=done)
         counters = dict(runner.companion.counters)
-        steps = runner.companion._step_count
+        steps = runner.companion.steps
         seen = {o.id for o in runner.camera.obstacles}
     finally:
         runner.close()

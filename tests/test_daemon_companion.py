@@ -164,7 +164,8 @@ def test_skid_parameters_are_read_from_the_autopilot():
               "RC3_MIN": 1100, "RC3_TRIM": 1500, "RC3_MAX": 1900, "RC3_DZ": 30}
     for name, v in values.items():
         c.on_message(wire(d.MAVLink_param_value_message(name.encode(), float(v), d.MAV_PARAM_TYPE_REAL32, 100, 0)), 0.0)
-    assert c.profile.skid.thrust_asymmetry == 2.0 and c.profile.skid.rc_max == 1900
+    assert c.profile.skid.thrust_asymmetry == 2.0 and c.profile.calibration[1] == (1100, 1500, 1900, 30)
+    assert c.profile.channels(c.last_cmd) == {1: 1500, 3: 1500}
     assert c.profile.cfg.gcs_system_id == 250
 
 

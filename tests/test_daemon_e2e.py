@@ -137,12 +137,12 @@ def test_the_daemon_reconnects_when_the_vehicle_restarts(tmp_path):
     try:
         runner.open()
         runner.run(until=lambda c: (c.clock.now or 0.0) > 4.0)
-        before = runner.companion._step_count
+        before = runner.companion.steps
         stop_process(first)
         second = sitl(tmp_path / "t2.json")
         t0 = time.monotonic()
         runner.run(until=lambda c: (c.clock.reboots > 0 and (c.clock.now or 0.0) > 3.0) or time.monotonic() - t0 > 60)
-        after = runner.companion._step_count
+        after = runner.companion.steps
     finally:
         runner.close()
         stop_process(first)

@@ -19,11 +19,12 @@ import math
 from collections import Counter, deque
 from typing import Optional
 
+from ..core.geometry import level
 from ..core.obstacles import ObstacleSet
 from ..core.pilot import Pilot
 from ..core.types import EllipseObstacle, Status, ThrustCommand
 from ..mavlink import dialect as d
-from ..mavlink.messages import ellipse_from_message
+from ..mavlink.messages import ellipse_from_message, local_to_global
 from ..mavlink.modes import mode_name, mode_number
 from .inputs import BadInput, Origin, PoseInput, TargetInput, VehicleClock
 from .mission import Mission
@@ -41,6 +42,7 @@ POSE_MESSAGES = {"camera": (d.MAVLINK_MSG_ID_ATTITUDE,),     # the autopilot's c
 #: the Rover modes in which each output profile moves the boat
 REQUIRED_MODES = {"ardupilot_skid": ("MANUAL",), "ardupilot_passthrough": ("MANUAL",),
                   "sitl_exact": ("MANUAL", "GUIDED"), "guided_velocity": ("GUIDED",)}
+PARAM_TIMEOUT_S = 10.0                     # give up on confirming autopilot_params after this
 SKID_PARAMS = ("RCMAP_ROLL", "RCMAP_THROTTLE", "MOT_THST_ASYM", "MOT_THST_EXPO", "MOT_THR_MIN", "SYSID_MYGCS")
 
 
@@ -91,18 +93,18 @@ class Companion:
         self._next = Counter()                   # wall deadlines of periodic jobs
         self._streams_ok: set[int] = set()
         self._params_pending = dict(mission.autopilot_params)
+        self._params_deadline: Optional[float] = None
         self._skid_params: dict[str, float] = {}
         self._skid_wanted = self._skid_param_names() if isinstance(self.profile, SkidSteerProfile) \
             and mission.output.skid.read_parameters else ()
         self._last_pose_t: Optional[float] = None
         self.last_pose_msg = None
         self._last_named_t = -math.inf
-        self._step_count = 0
+        self.steps = 0
         self._inside: set[int] = set()
 
     # --- public ---------------------------------------------------------------------------
     def on_message(self, msg, wall: float) -> list[Outgoing]:
-        self.last_rx_wall = wall
         kind = msg.get_type()
         if kind == "BAD_DATA":
             self.counters["bad_data"] += 1
@@ -112,6 +114,7 @@ class Companion:
         from_autopilot = src[0] == link.target_system and (link.target_component in (0, src[1]))
         try:
             if from_autopilot:
+                self.last_rx_wall = wall         # the watchdog listens to the autopilot only
                 reboots = self.clock.reboots
                 self.clock.observe(msg)
                 if self.clock.reboots != reboots:
@@ -122,7 +125,9 @@ class Companion:
                     self._on_param(msg)
                     return []
                 if kind == "HOME_POSITION" and self.pose_in.origin is None:
-                    self._set_origin(Origin(msg.latitude / 1e7, msg.longitude / 1e7), "HOME_POSITION")
+                    # home sits at (x, y) in the local frame: the origin is that far back
+                    lat, lon = local_to_global(msg.latitude / 1e7, msg.longitude / 1e7, -msg.x, -msg.y)
+                    self._set_origin(Origin(lat, lon), "HOME_POSITION")
                     return []
                 if kind == "GPS_GLOBAL_ORIGIN":
                     self._set_origin(Origin(msg.latitude / 1e7, msg.longitude / 1e7), "GPS_GLOBAL_ORIGIN")
@@ -207,8 +212,8 @@ class Companion:
                 n, e, yaw = st.estimate[:3]
                 self.tracks.update_unkeyed("range", ellipses_from_obstacle_distance(msg, n, e, yaw),
                                            message_or(t, msg))
-        elif self.target_in.feed(msg):
-            pass
+        else:
+            self.target_in.feed(msg)
 
     def _obstacles(self, t: float) -> list[EllipseObstacle]:
         obs = list(self.tracks.active(t) if self.m.inputs.merge_touching else self.tracks.extrapolated(t))
@@ -228,8 +233,7 @@ class Companion:
     # --- the control step -----------------------------------------------------------------
     def _control(self, t: float, pose) -> list[Outgoing]:
         out: list[Outgoing] = []
-        resumed = self.failsafe is not None
-        if resumed:
+        if self.failsafe is not None:
             out += self._leave_failsafe(t)
         self._last_pose_t = t
         fence = self.m.safety.geofence
@@ -248,7 +252,7 @@ class Companion:
             self.counters["non_finite_command"] += 1
             return out + self.profile.stop(self._t_ms())
         self.last_cmd, self.last_status = cmd, status
-        self._step_count += 1
+        self.steps += 1
         out += self.profile.command(cmd, status, int(t * 1000))
         try:                                     # reporting must never cost a command
             out += self._report(t, pose, status, target, obstacles)
@@ -271,13 +275,12 @@ class Companion:
             out.append(self._text(d.MAV_SEVERITY_NOTICE, f"USV target caught at t={t:.2f} s: keeping station"))
             self._record("event", t=t, event="caught")
         inflation = self.m.pilot.planner.inflation_m
-        from ..core.geometry import level
         inside = {o.id for o in obstacles if level(o.inflated(inflation), pose.north, pose.east) < 0.0}
         for oid in inside - self._inside:
             out.append(self._text(d.MAV_SEVERITY_WARNING, f"USV inside obstacle {oid}: steering out"))
             self._record("event", t=t, event="inside", obstacle_id=oid)
         self._inside = inside
-        if self._step_count % self.m.logs.step_every == 0:
+        if self.steps % self.m.logs.step_every == 0:
             c = self.last_cmd
             self._record("step", t=t, north=pose.north, east=pose.east, yaw=pose.yaw,
                          vx=status.estimate[3], vy=status.estimate[4], omega=status.estimate[5],
@@ -333,6 +336,7 @@ class Companion:
                                      merge_margin_m=self.m.pilot.planner.inflation_m)
         self._streams_ok.clear()
         self._params_pending = dict(self.m.autopilot_params)
+        self._params_deadline = None
         self._next.clear()
 
     # --- autopilot handshake --------------------------------------------------------------
@@ -375,6 +379,15 @@ class Companion:
             for name in self._skid_wanted:
                 if name not in self._skid_params:
                     out.append(Outgoing(d.MAVLink_param_request_read_message(ts, tc, name.encode(), -1)))
+        if self._params_pending:
+            if self._params_deadline is None:
+                self._params_deadline = wall + PARAM_TIMEOUT_S
+            elif wall > self._params_deadline:
+                names = ", ".join(sorted(self._params_pending))
+                log.warning("autopilot did not confirm %s; going on without", names)
+                self._record("event", event="param_timeout", names=sorted(self._params_pending))
+                out.append(self._text(d.MAV_SEVERITY_WARNING, f"USV: params not confirmed: {names}"))
+                self._params_pending.clear()
         s = self.m.safety
         if self._due("mode_arm", wall, 1.0) and not self._params_pending:
             if s.mode is not None and self.mode != mode_number(s.mode):
@@ -408,12 +421,12 @@ class Companion:
         st, th = int(p["RCMAP_ROLL"]), int(p["RCMAP_THROTTLE"])
         if (st, th) != (k.steering_channel, k.throttle_channel):
             self._record("event", event="skid_params", warning=f"autopilot maps steering/throttle to {st}/{th}")
-        ch = k.steering_channel
-        new = dataclasses.replace(k, steering_channel=st, throttle_channel=th, rc_min=int(p[f"RC{ch}_MIN"]),
-                                  rc_trim=int(p[f"RC{ch}_TRIM"]), rc_max=int(p[f"RC{ch}_MAX"]),
-                                  rc_dead_zone=int(p[f"RC{ch}_DZ"]), thrust_asymmetry=max(p["MOT_THST_ASYM"], 1.0),
-                                  thrust_expo=p["MOT_THST_EXPO"], throttle_min_pct=p["MOT_THR_MIN"])
-        self.profile.skid = new
+        self.profile.skid = dataclasses.replace(k, steering_channel=st, throttle_channel=th,
+                                                thrust_asymmetry=max(p["MOT_THST_ASYM"], 1.0),
+                                                thrust_expo=p["MOT_THST_EXPO"], throttle_min_pct=p["MOT_THR_MIN"])
+        for ch in (k.steering_channel, k.throttle_channel):
+            self.profile.calibration[ch] = (int(p[f"RC{ch}_MIN"]), int(p[f"RC{ch}_TRIM"]),
+                                            int(p[f"RC{ch}_MAX"]), int(p[f"RC{ch}_DZ"]))
         gcs = int(p["SYSID_MYGCS"])
         if gcs != self.m.output.gcs_system_id:
             self.profile.cfg = dataclasses.replace(self.profile.cfg, gcs_system_id=gcs)

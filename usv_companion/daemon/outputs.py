@@ -100,14 +100,21 @@ class SkidSteerProfile(Profile):
     def __init__(self, *args, skid: Optional[SkidProfile] = None):
         super().__init__(*args)
         self.skid = skid or self.cfg.skid
+        #: per-channel RC calibration (min, trim, max, dead zone); the autopilot's, once read
+        self.calibration: dict[int, tuple[int, int, int, int]] = {}
+
+    def _pwm(self, channel: int, value: float) -> int:
+        k = self.skid
+        lo, trim, hi, dz = self.calibration.get(channel, (k.rc_min, k.rc_trim, k.rc_max, k.rc_dead_zone))
+        return rc_pwm(value, lo, trim, hi, dz)
 
     def channels(self, cmd: ThrustCommand) -> dict[int, int]:
         k = self.skid
         left = inverse_thrust_scaling(cmd.port_cmd, k.throttle_min_pct, k.thrust_expo)
         right = inverse_thrust_scaling(cmd.starboard_cmd, k.throttle_min_pct, k.thrust_expo)
         steering, throttle = inverse_skid_mix(left, right, k.thrust_asymmetry)
-        return {k.steering_channel: rc_pwm(steering, k.rc_min, k.rc_trim, k.rc_max, k.rc_dead_zone),
-                k.throttle_channel: rc_pwm(throttle, k.rc_min, k.rc_trim, k.rc_max, k.rc_dead_zone)}
+        return {k.steering_channel: self._pwm(k.steering_channel, steering),
+                k.throttle_channel: self._pwm(k.throttle_channel, throttle)}
 
     def command(self, cmd, status, time_boot_ms):
         return [Outgoing(_override(self.ts, self.tc, self.channels(cmd)), self.cfg.gcs_system_id)]
