@@ -28,6 +28,6 @@ planner:
   cycle_rate: 0.05
   transition_s: 0.2
   speed_cap_mps: 1.2
-  hull_margin_m: 0.0   # inflate by half the hull length: the SITL judges the hull
+  hull_margin_m: 0.05  # half the hull length + 5 cm: the SITL judges the hull rectangle
 logs:
   directory: ../../usv-logs

@@ -36,7 +36,7 @@ planner:
   cycle_rate: 0.2
   transition_s: 0.5
   speed_cap_mps: 0.35
-  hull_margin_m: 0.0
+  hull_margin_m: 0.05
 controller:
   lambda1: 1.0
   lambda2: 1.0

@@ -5,7 +5,8 @@ target was caught with no collision.
 The mission is derived from the scenario: pose from ODOMETRY, target from FOLLOW_TARGET,
 obstacles from the ellipse dialect message, thrust through the chosen output profile, arm and
 MANUAL set by the daemon. On the wire the vessel is a hull, not a point, so the ellipses are
-inflated by at least half the hull length (the SITL's truth judges the hull).
+inflated by at least the hull's half-diagonal plus 3 cm (the SITL's truth judges the hull
+rectangle against the real ellipses).
 """
 
 from __future__ import annotations
@@ -26,6 +27,9 @@ from ..config import load_scenario
 from ..scenario import Scenario
 from .mission import InputConfig, LinkConfig, LogConfig, Mission, OutputConfig, SafetyConfig
 from .runner import Runner
+
+
+HULL_MARGIN_M = 0.03
 
 
 def data_dir() -> Path:
@@ -50,9 +54,9 @@ def mission_for(scenario: Scenario, device: str, profile: str = "sitl_exact",
                 log_dir: Optional[str] = None) -> Mission:
     """The daemon's mission for flying `scenario` against the bundled SITL."""
     pilot = scenario.pilot
-    half = pilot.vessel.length_m / 2.0
-    if pilot.planner.inflation_m < half:
-        pilot = dataclasses.replace(pilot, planner=dataclasses.replace(pilot.planner, inflation_m=half))
+    hull = math.hypot(pilot.vessel.length_m, pilot.vessel.beam_m) / 2.0 + HULL_MARGIN_M
+    if pilot.planner.inflation_m < hull:
+        pilot = dataclasses.replace(pilot, planner=dataclasses.replace(pilot.planner, inflation_m=hull))
     rate = 1.0 / scenario.simulation.control_period_s
     return Mission(
         name=f"demo-{scenario.name}", source=scenario.source, pilot=pilot,
@@ -68,10 +72,13 @@ def mission_for(scenario: Scenario, device: str, profile: str = "sitl_exact",
 
 def start_sitl(scenario_path: Path, port: int, truth: Path, speedup: Optional[float], lockstep: bool,
                duration_s: float, extra: tuple[str, ...] = ()) -> subprocess.Popen:
+    """`usv-sitl` as a child process sending to udp:127.0.0.1:port; its log goes beside the
+    truth file (a pipe nobody reads could fill and stall it)."""
     cmd = [sys.executable, "-m", "sitl.cli", str(scenario_path), "--out", f"udp:127.0.0.1:{port}",
            "--truth", str(truth), "--duration", f"{duration_s:g}", "-q", *extra]
     cmd += ["--lockstep"] if lockstep else ["--speedup", f"{speedup:g}"]
-    return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    with open(Path(truth).with_name("sitl.log"), "w") as log_file:
+        return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=log_file)
 
 
 def stop_process(proc: subprocess.Popen, timeout: float = 10.0):
@@ -97,6 +104,7 @@ def run_demo(scenario_path: Path, out_dir: Path, speedup: float = 5.0, lockstep:
     mission = mission_for(scenario, f"udpin:127.0.0.1:{port}", profile, str(out_dir))
     runner = Runner(mission)
     t_wall0 = time.monotonic()
+    wall_limit = 60.0 + 4.0 * limit / (1.0 if lockstep else max(speedup, 1.0))   # a stuck run ends
 
     def done(c) -> bool:
         t = c.clock.now or 0.0
@@ -104,7 +112,7 @@ def run_demo(scenario_path: Path, out_dir: Path, speedup: float = 5.0, lockstep:
             return True
         if c.caught_t is not None and t >= c.caught_t + after_catch_s:
             return True
-        return t >= limit or time.monotonic() - t_wall0 > 60.0 + limit / max(1.0, speedup if not lockstep else 1.0) * 4
+        return t >= limit or time.monotonic() - t_wall0 > wall_limit
 
     def progress(c):
         if quiet:
@@ -130,7 +138,7 @@ def run_demo(scenario_path: Path, out_dir: Path, speedup: float = 5.0, lockstep:
               "catch_time_s": truth.get("catch_time_s"), "collided": truth.get("collided", True),
               "collided_with": truth.get("collided_with", []), "min_clearance_m": truth.get("min_clearance_m", {}),
               "daemon_counters": dict(runner.companion.counters), "foreign_datagrams": runner.foreign,
-              "sitl_stderr": (sitl.stderr.read() if sitl.stderr else ""),
+              "sitl_stderr": _tail(truth_path.with_name("sitl.log")),
               "wall_time_s": time.monotonic() - t_wall0, "tlog": str(out_dir / f"{scenario_path.stem}.tlog"),
               "decisions": str(out_dir / f"{scenario_path.stem}.jsonl"), "truth": str(truth_path)}
     result["trajectories"] = [r for r in _records(Path(result["decisions"])) if r.get("type") == "switch"]
@@ -140,6 +148,13 @@ def run_demo(scenario_path: Path, out_dir: Path, speedup: float = 5.0, lockstep:
         plot_log(Path(result["decisions"]), Path(result["plot"]), truth_path if truth_path.exists() else None)
     ok = bool(result["caught"]) and not result["collided"]
     return (0 if ok else 1), result
+
+
+def _tail(path: Path, chars: int = 4000) -> str:
+    try:
+        return path.read_text()[-chars:]
+    except OSError:
+        return ""
 
 
 def _records(path: Path) -> list[dict]:
