@@ -102,6 +102,8 @@ class Companion:
         self._last_named_t = -math.inf
         self.steps = 0
         self._inside: set[int] = set()
+        self._record("config", mission=mission.name, profile=mission.output.profile,
+                     inflation_m=mission.pilot.planner.inflation_m, pose=mission.inputs.pose)
 
     # --- public ---------------------------------------------------------------------------
     def on_message(self, msg, wall: float) -> list[Outgoing]:

@@ -32,7 +32,8 @@ def plot_log(jsonl: Path, png: Path, truth: Optional[Path] = None):
             for k in ("north", "east", "yaw", "vx", "vy"):
                 cols[k] = [_at(tr["t"], tr[k], t) for t in steps_t]
     snaps = [(r["t"], [EllipseObstacle(*o) for o in r.get("obstacles", [])]) for r in recs if r.get("type") == "switch"]
-    plot_run(cols, snaps, str(png), title=Path(jsonl).stem)
+    inflation = next((r.get("inflation_m", 0.0) for r in recs if r.get("type") == "config"), 0.0)
+    plot_run(cols, snaps, str(png), title=Path(jsonl).stem, inflation_m=inflation)
 
 
 def _at(ts, vs, t):
