@@ -17,7 +17,6 @@ from typing import Optional
 
 from usv_companion.config import ConfigError
 from usv_companion.core.types import Pose
-from usv_companion.mavlink import dialect as d
 from usv_companion.scenario import Scenario
 
 from . import telemetry

@@ -8,7 +8,7 @@ import pytest
 from usv_companion.core.controller import ControllerConfig, SlidingModeController, sat
 from usv_companion.core.model import PAPER_MODEL, body_accelerations
 from usv_companion.core.planner import Planner, PlannerConfig
-from usv_companion.core.types import EllipseObstacle, TargetState
+from usv_companion.core.types import TargetState
 
 P = PAPER_MODEL
 

@@ -151,8 +151,6 @@ def test_setup_requests_streams_home_mode_and_arming():
 
 
 def test_skid_parameters_are_read_from_the_autopilot():
-    import dataclasses
-    from usv_companion.daemon.mission import OutputConfig
     sc = load_scenario(SCENARIOS / "paper_sim_case2.yaml")
     m = mission_for(sc, "udpin:127.0.0.1:1", profile="ardupilot_skid")
     c = Companion(m)

@@ -1,7 +1,5 @@
 """Vessel model (Eq. 26, signed powers), allocation with yaw priority, thruster curves."""
 
-import math
-
 import numpy as np
 import pytest
 

@@ -30,12 +30,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional, Sequence
+from typing import Optional
 
 import numpy as np
 
 from .fields import LimitCycleField, TargetField
-from .geometry import normalised, segment_entries, segment_entry
+from .geometry import normalised, segment_entries
 from .obstacles import ObstacleSet
 from .ramps import QuinticBlend, QuinticRamp
 from .types import EllipseObstacle, TargetState
