@@ -33,6 +33,11 @@ def segment_entry(ob: EllipseObstacle, n0: float, e0: float, n1: float, e1: floa
     """
     u0, v0 = normalised(ob, n0, e0)
     u1, v1 = normalised(ob, n1, e1)
+    return unit_disc_entry(u0, v0, u1, v1)
+
+
+def unit_disc_entry(u0: float, v0: float, u1: float, v1: float) -> Optional[float]:
+    """`segment_entry` in the ellipse's normalised frame, where the ellipse is the unit disc."""
     du, dv = u1 - u0, v1 - v0
     A = du * du + dv * dv
     C = u0 * u0 + v0 * v0 - 1.0

@@ -35,7 +35,7 @@ from typing import Optional
 import numpy as np
 
 from .fields import LimitCycleField, TargetField
-from .geometry import normalised, segment_entries
+from .geometry import normalised, segment_entries, unit_disc_entry
 from .obstacles import ObstacleSet
 from .ramps import QuinticBlend, QuinticRamp
 from .types import EllipseObstacle, TargetState
@@ -206,7 +206,7 @@ class Planner:
         """(blocking (inflated obstacle, s) pairs, current inflated obstacle, nearby ones).
 
         One pass per ellipse, sharing its rotation between the line-of-sight quadratic
-        (geometry.segment_entry), the target-inside and inside-pointing-out rules (`_blocks`)
+        (geometry.unit_disc_entry), the target-inside and inside-pointing-out rules (`_blocks`)
         and the safety filter's distance bound."""
         cfg = self.config
         infl = cfg.inflation_m
@@ -228,7 +228,7 @@ class Planner:
                 a, b = a * cfg.reengage_shrink, b * cfg.reengage_shrink
             u0, v0 = (c * x1 + s_ * x2) / a, (-s_ * x1 + c * x2) / b
             u1, v1 = (c * y1 + s_ * y2) / a, (-s_ * y1 + c * y2) / b
-            entry = _entry(u0, v0, u1, v1)
+            entry = unit_disc_entry(u0, v0, u1, v1)
             if entry is not None and _blocking(u0, v0, u1, v1, entry):
                 hits.append((ob, entry))
         return hits, cur_ob, near
@@ -325,23 +325,6 @@ class Planner:
 
     def _refresh_target(self, t: float, target: TargetState):
         self._field = TargetField(target, t, self._field.gain)
-
-
-def _entry(u0: float, v0: float, u1: float, v1: float) -> Optional[float]:
-    """geometry.segment_entry in the ellipse's normalised frame (vessel u0,v0; target u1,v1)."""
-    C = u0 * u0 + v0 * v0 - 1.0
-    if C <= 0.0:
-        return 0.0
-    du, dv = u1 - u0, v1 - v0
-    A = du * du + dv * dv
-    if A == 0.0:
-        return None
-    B = u0 * du + v0 * dv
-    disc = B * B - A * C
-    if disc < 0.0:
-        return None
-    s = (-B - math.sqrt(disc)) / A
-    return s if 0.0 <= s <= 1.0 else None
 
 
 def _blocking(u0: float, v0: float, u1: float, v1: float, s: float) -> bool:
