@@ -14,6 +14,7 @@ from typing import Optional
 import numpy as np
 
 from sitl.plant import Plant, PlantParams
+from sitl.truth import hull_hits_ellipse
 from .core.geometry import level, signed_distance
 from .core.pilot import Pilot
 from .core.types import Pose
@@ -38,16 +39,6 @@ def plant_for(scenario: Scenario) -> Plant:
     params = PlantParams(v.model.scaled(**truth.scale), v.separation_m, v.max_forward_n,
                          v.max_reverse_n, tau, truth.current_n, truth.current_e)
     return Plant(params, scenario.start_north, scenario.start_east, scenario.start_yaw)
-
-
-def hull_points(vessel, north: float, east: float, yaw: float) -> list[tuple[float, float]]:
-    """Eight points on the hull rectangle's outline (corners and mid-sides)."""
-    hl, hb = vessel.length_m / 2.0, vessel.beam_m / 2.0
-    c, s = math.cos(yaw), math.sin(yaw)
-    pts = []
-    for bx, by in ((hl, 0), (hl, hb), (0, hb), (-hl, hb), (-hl, 0), (-hl, -hb), (0, -hb), (hl, -hb)):
-        pts.append((north + bx * c - by * s, east + bx * s + by * c))
-    return pts
 
 
 def simulate(scenario: Scenario, keep_log: bool = True, seed: Optional[int] = None) -> SimulationResult:
@@ -90,7 +81,7 @@ def simulate(scenario: Scenario, keep_log: bool = True, seed: Optional[int] = No
             if sim.collision_model == "point":
                 if d < 0.0:
                     collided_with.add(ob.id)
-            elif d < hull_reach and any(level(ob, pn, pe) < 0.0 for pn, pe in hull_points(vessel, n, e, yaw)):
+            elif d < hull_reach and hull_hits_ellipse(ob, n, e, yaw, vessel.length_m, vessel.beam_m):
                 collided_with.add(ob.id)
         dist = math.hypot(target.north - n, target.east - e)
         if caught_t is None and dist < sim.catch_radius_m:

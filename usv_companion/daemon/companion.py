@@ -23,11 +23,12 @@ from ..core.geometry import level
 from ..core.obstacles import ObstacleSet
 from ..core.pilot import Pilot
 from ..core.types import EllipseObstacle, Status, ThrustCommand
+from ..core.vessel import ThrusterCurve
 from ..mavlink import dialect as d
 from ..mavlink.messages import ellipse_from_message, local_to_global
 from ..mavlink.modes import mode_name, mode_number
-from .inputs import BadInput, Origin, PoseInput, TargetInput, VehicleClock
-from .mission import Mission
+from .inputs import BadInput, PoseInput, TargetInput, VehicleClock, message_time_s
+from .mission import Mission, Origin
 from .obstacle_sources import (BadField, ais_has_turn_rate, ais_has_velocity, ellipse_from_ais,
                                ellipses_from_obstacle_distance)
 from .outputs import Outgoing, SkidSteerProfile, make_profile
@@ -60,7 +61,6 @@ def _vessel_limited(mission: Mission):
     pilot = mission.pilot
     if frac >= 1.0:
         return pilot
-    from ..core.vessel import ThrusterCurve
     v = pilot.vessel
     pts = tuple((c, f * frac) for c, f in v.thrusters.points)
     return dataclasses.replace(pilot, vessel=dataclasses.replace(v, thrusters=ThrusterCurve(pts)))
@@ -79,7 +79,7 @@ class Companion:
                                      merge_margin_m=mission.pilot.planner.inflation_m)
         self.camera = camera
         if mission.origin is not None:
-            self._set_origin(Origin(mission.origin.lat_deg, mission.origin.lon_deg), "mission")
+            self._set_origin(mission.origin, "mission")
         self.counters: Counter = Counter()
         self.records: deque = deque()            # JSONL records for the runner to write
         self.last_status: Optional[Status] = None
@@ -460,6 +460,5 @@ class Companion:
 
 def message_or(t: Optional[float], msg) -> float:
     """The message's own vehicle time if it has one, else the clock's."""
-    from .inputs import message_time_s
     mt = message_time_s(msg)
     return mt if mt is not None else (t if t is not None else 0.0)

@@ -7,12 +7,12 @@ counts and drops such messages, so they never reach the Pilot.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Optional
 
 from ..core.types import Pose, TargetState
 from ..mavlink import dialect as d
 from ..mavlink.messages import global_to_local
+from .mission import Origin
 
 #: a time_usec beyond ~30 years is UNIX epoch time, not time since boot
 _EPOCH_US = 10 ** 15
@@ -67,11 +67,6 @@ class VehicleClock:
             self.now = t
         return self.now
 
-
-@dataclass
-class Origin:
-    lat_deg: float
-    lon_deg: float
 
 
 class PoseInput:
