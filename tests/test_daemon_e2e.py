@@ -177,15 +177,17 @@ def test_run_command_flies_and_stops_on_sigterm(tmp_path):
         "planner": {"hull_margin_m": 0.0},
         "logs": {"directory": str(tmp_path)}}))
     truth = tmp_path / "truth.json"
-    sitl = start_sitl(SCENARIOS / "paper_sim_case2.yaml", port, truth, None, True, 200.0,
-                      ("--lockstep-timeout", "0.2", "--truth-every", "0.2"))
+    scenario = with_sitl(tmp_path, "paper_sim_case2", {"truth_decimation_s": 0.02})
+    sitl = start_sitl(scenario, port, truth, None, True, 200.0,
+                      ("--lockstep-timeout", "0.02", "--truth-every", "0.2"))
     daemon = subprocess.Popen([sys.executable, "-m", "usv_companion.cli", "run", "--config", str(mission)],
                               stderr=subprocess.PIPE, text=True)
-    def sim_time():
+
+    def truth_doc():
         try:
-            return json.loads(truth.read_text()).get("sim_time_s", 0.0)
+            return json.loads(truth.read_text())
         except (OSError, ValueError):
-            return 0.0
+            return {}
 
     def wait_for(pred, seconds):                               # bounded polling of the truth file
         deadline = time.monotonic() + seconds
@@ -194,23 +196,27 @@ def test_run_command_flies_and_stops_on_sigterm(tmp_path):
         return pred()
 
     try:
-        assert wait_for(lambda: sim_time() > 10.0, 60.0)
+        # under way: armed, in MANUAL and moving (setup takes a few wall seconds)
+        assert wait_for(lambda: truth_doc().get("path_length_m", 0.0) > 0.3, 60.0)
         daemon.send_signal(signal.SIGTERM)
         code = daemon.wait(20.0)
         err = daemon.stderr.read()
-        stopped_at = sim_time()
-        assert wait_for(lambda: sim_time() > stopped_at + 0.5, 30.0)   # SITL steps on its timeout
+        steps = [json.loads(line) for line in (tmp_path / "mission.jsonl").read_text().splitlines()
+                 if '"type":"step"' in line]
+        last_command_t = steps[-1]["t"]
+        # the SITL steps on its lockstep timeout once the daemon is gone
+        assert wait_for(lambda: truth_doc().get("sim_time_s", 0.0) > last_command_t + 0.3, 30.0)
     finally:
         if daemon.poll() is None:
             daemon.kill()
         stop_process(sitl)
-    doc = json.loads(truth.read_text())
+    doc = truth_doc()
     cols, rows = doc["columns"], doc["trajectory"]
     assert code == 0, err
-    assert doc["path_length_m"] > 0.3 and not doc["collided"]
-    last = rows[-1]
-    assert last[cols.index("port_n")] == 0.0 and last[cols.index("starboard_n")] == 0.0, err
-    assert (tmp_path / "mission.tlog").stat().st_size > 10000 and (tmp_path / "mission.jsonl").exists()
+    assert not doc["collided"]
+    after = [r for r in rows if r[cols.index("t")] > last_command_t + 0.1]
+    assert after and all(r[cols.index("port_n")] == 0.0 and r[cols.index("starboard_n")] == 0.0 for r in after), err
+    assert (tmp_path / "mission.tlog").stat().st_size > 10000
 
 
 def test_signed_link(tmp_path, monkeypatch):
