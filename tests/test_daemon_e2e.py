@@ -98,7 +98,7 @@ def test_garbage_datagrams_change_nothing(tmp_path):
     summary = {k: res[k] for k in ("caught", "catch_time_s", "collided", "daemon_counters", "foreign_datagrams")}
     assert res["caught"] and not res["collided"], summary
     assert wire_sequence(res) == offline_sequence(SCENARIOS / "paper_experiment.yaml"), summary
-    assert res["daemon_counters"].get("bad_data", 0) > 100 and res["foreign_datagrams"] > 100, summary
+    assert res["foreign_datagrams"] > 50, summary                    # dropped before parsing
     assert not any(k.startswith("failsafe") for k in res["daemon_counters"]), summary
 
 

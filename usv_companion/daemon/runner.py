@@ -151,10 +151,12 @@ class Runner:
     def _lock_udp_peer(self):
         """On a listening UDP link, talk to the autopilot's address only.
 
-        pymavlink's udpin sends to every address that ever sent it a datagram, so a stray
-        sender would receive the thruster commands and could be taken for the vehicle; here
-        the first address that speaks for the target system becomes the peer, and datagrams
-        from elsewhere are parsed (a GCS may share the port) but counted as foreign.
+        pymavlink's udpin sends to every address that ever sent it a datagram, and parses all
+        of them with one parser, so a stray sender would receive the thruster commands, could
+        corrupt the vehicle's frames and, with a frame that happens to pass the CRC, pose as the
+        vehicle. Here the first address that speaks for the target system becomes the peer;
+        datagrams from any other address are counted as foreign and dropped unparsed. (Share
+        the vehicle with a GCS through mavlink-router, not through this port.)
         """
         conn = self.conn
         if not getattr(conn, "udp_server", False):
@@ -166,6 +168,9 @@ class Runner:
                 data, addr = sock.recvfrom(65535)
             except (BlockingIOError, InterruptedError):
                 return ""
+            if self._peer is not None and addr != self._peer:
+                self.foreign += 1
+                return ""
             self._last_from = addr
             return data
 
@@ -175,14 +180,11 @@ class Runner:
 
     def _track_peer(self, msg):
         addr = getattr(self, "_last_from", None)
-        if addr is None:
+        if addr is None or self._peer is not None:
             return
-        if self._peer is None:
-            if msg.get_type() != "BAD_DATA" and msg.get_srcSystem() == self.mission.link.target_system:
-                self._peer = addr
-                self.conn.clients = {addr}
-        elif addr != self._peer:
-            self.foreign += 1
+        if msg.get_type() != "BAD_DATA" and msg.get_srcSystem() == self.mission.link.target_system:
+            self._peer = addr
+            self.conn.clients = {addr}
 
     def _reconnect(self):
         try:
