@@ -48,11 +48,12 @@ def test_paper_scenarios_over_mavlink_match_the_offline_sequence(tmp_path, name)
 
 
 def test_packet_loss_and_latency_cause_no_collision(tmp_path):
+    # free-running (2x): a lossy, late link is a matter of real time, not of lockstep timeouts
     path = with_sitl(tmp_path, "paper_sim_case2", {"faults": {"packet_loss": 0.10, "latency_s": 0.05}})
-    code, res = run_demo(path, tmp_path, lockstep=True, quiet=True, plot=False,
-                         sitl_args=("--lockstep-timeout", "0.05"))
-    assert not res["collided"], res
-    assert res["caught"]
+    code, res = run_demo(path, tmp_path, speedup=2.0, quiet=True, plot=False)
+    summary = {k: res[k] for k in ("caught", "catch_time_s", "collided", "min_clearance_m", "daemon_counters")}
+    assert not res["collided"], summary
+    assert res["caught"], summary
 
 
 def test_a_pose_cut_stops_the_propellers_within_half_a_second(tmp_path):
