@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Callable, Optional
 
 from ..mavlink import connect, signing_key
+from ..mavlink.usv import HEADER_LEN_V1 as mavlink_header_v1
 from .companion import Companion
 from .logs import open_logs
 from .mission import Mission
@@ -57,7 +58,9 @@ class Runner:
                                 robust_parsing=True, autoreconnect=True)
         except Exception as exc:                  # pymavlink raises many kinds on bad devices
             raise LinkSetupError(f"cannot open {self.device}: {exc}") from exc
-        self._lock_udp_peer()
+        self._last_from = None
+        if getattr(self.conn, "udp_server", False):
+            self.conn.clients = set()            # nobody to send to until the vehicle speaks
         if self.camera is not None and self.camera.thread is None:
             self.camera.start()
         key = self._signing_key()
@@ -135,56 +138,58 @@ class Runner:
         conn.select(self.tick_s)
         while True:
             t0 = time.perf_counter_ns()
-            msg = conn.recv_msg()
-            if msg is None:
+            msgs = self._receive()
+            if msgs is None:
                 return
-            self.received += 1
-            self._track_peer(msg)
-            wall = time.monotonic()
-            if self.tlog is not None and msg.get_type() != "BAD_DATA":
-                self.tlog.packet(self._stamp_us(), msg.get_msgbuf())
-            out = self.companion.on_message(msg, wall)
-            self.send(out)
-            if self.latencies_ns is not None and out and self.companion.last_pose_msg is msg:
-                self.latencies_ns.append(time.perf_counter_ns() - t0)
+            for msg in msgs:
+                self.received += 1
+                if self._peer is None:
+                    self._lock_peer(msg)
+                wall = time.monotonic()
+                if self.tlog is not None and msg.get_type() != "BAD_DATA":
+                    self.tlog.packet(self._stamp_us(), msg.get_msgbuf())
+                out = self.companion.on_message(msg, wall)
+                self.send(out)
+                if self.latencies_ns is not None and out and self.companion.last_pose_msg is msg:
+                    self.latencies_ns.append(time.perf_counter_ns() - t0)
 
-    def _lock_udp_peer(self):
-        """On a listening UDP link, talk to the autopilot's address only.
+    def _receive(self) -> Optional[list]:
+        """The messages of the next datagram (UDP server) or the next message; None if none.
 
-        pymavlink's udpin sends to every address that ever sent it a datagram, and parses all
-        of them with one parser, so a stray sender would receive the thruster commands, could
-        corrupt the vehicle's frames and, with a frame that happens to pass the CRC, pose as the
-        vehicle. Here the first address that speaks for the target system becomes the peer;
-        datagrams from any other address are counted as foreign and dropped unparsed. (Share
-        the vehicle with a GCS through mavlink-router, not through this port.)
+        On a listening UDP link each datagram is parsed on its own, from its own sender:
+        pymavlink's udpin sends to every address that ever sent it a datagram and parses
+        them all with one parser, so a stray sender would receive the thruster commands,
+        could swallow the vehicle's frames into its own broken ones, and a frame of its that
+        passes the CRC could pose as the vehicle. Here the first address that speaks for the
+        target system becomes the peer; datagrams from any other address are counted as
+        foreign and dropped unparsed (share the vehicle with a GCS through mavlink-router).
         """
         conn = self.conn
         if not getattr(conn, "udp_server", False):
-            return
-        sock = conn.port
+            msg = conn.recv_msg()
+            return None if msg is None else [msg]
+        try:
+            data, addr = conn.port.recvfrom(65535)
+        except (BlockingIOError, InterruptedError):
+            return None
+        if self._peer is not None and addr != self._peer:
+            self.foreign += 1
+            return []
+        self._last_from = addr
+        mav = conn.mav
+        msgs = mav.parse_buffer(data) or []
+        # a MAVLink frame never spans datagrams: drop whatever partial frame is left
+        mav.buf, mav.buf_index = bytearray(), 0
+        mav.expected_length, mav.have_prefix_error = mavlink_header_v1 + 2, False
+        for m in msgs:
+            conn.post_message(m)
+        return msgs
 
-        def recv(n=None):
-            try:
-                data, addr = sock.recvfrom(65535)
-            except (BlockingIOError, InterruptedError):
-                return ""
-            if self._peer is not None and addr != self._peer:
-                self.foreign += 1
-                return ""
-            self._last_from = addr
-            return data
-
-        conn.recv = recv
-        conn.clients = set()
-        self._last_from = None
-
-    def _track_peer(self, msg):
-        addr = getattr(self, "_last_from", None)
-        if addr is None or self._peer is not None:
-            return
-        if msg.get_type() != "BAD_DATA" and msg.get_srcSystem() == self.mission.link.target_system:
-            self._peer = addr
-            self.conn.clients = {addr}
+    def _lock_peer(self, msg):
+        if self._last_from is not None and msg.get_type() != "BAD_DATA" \
+                and msg.get_srcSystem() == self.mission.link.target_system:
+            self._peer = self._last_from
+            self.conn.clients = {self._peer}
 
     def _reconnect(self):
         try:
