@@ -19,7 +19,7 @@ from usv_companion.config import load_scenario
 from usv_companion.core.obstacles import ObstacleSet
 from usv_companion.core.pilot import Pilot, PilotConfig
 from usv_companion.core.types import EllipseObstacle, Pose, TargetState
-from usv_companion.simulate import simulate
+from usv_companion.simulation.offline import simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -10,12 +10,12 @@ import numpy as np
 
 from usv_companion.core.types import EllipseObstacle, TargetState
 from usv_companion.scenario import Scenario, obstacles_at
-from usv_companion.simulate import plant_for
+from usv_companion.simulation.plant import plant_for
 
 from .config import SitlConfig
 from .disturbances import Disturbances
 from .faults import FaultSchedule
-from .truth import TruthRecorder
+from usv_companion.simulation.truth import TruthRecorder
 
 
 class World:

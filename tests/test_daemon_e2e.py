@@ -12,7 +12,7 @@ import yaml
 from conftest import SCENARIOS
 from usv_companion.config import load_scenario
 from usv_companion.daemon.demo import free_udp_port, mission_for, run_demo
-from usv_companion.simulate import simulate
+from usv_companion.simulation.offline import simulate
 
 
 def offline_sequence(path):

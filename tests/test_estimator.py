@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from sitl.plant import Plant, PlantParams
+from usv_companion.simulation.plant import Plant, PlantParams
 from usv_companion.core.estimator import EstimatorConfig, StateEstimator
 from usv_companion.core.model import PAPER_MODEL, forces_to_wrench
 from usv_companion.core.types import Pose

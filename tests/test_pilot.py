@@ -10,7 +10,7 @@ from usv_companion.config import load_scenario
 from usv_companion.core.pilot import Pilot, PilotConfig
 from usv_companion.core.types import EllipseObstacle, Pose, TargetState
 from usv_companion.scenario import TargetMotion
-from usv_companion.simulate import simulate
+from usv_companion.simulation.offline import simulate
 
 OBS = [EllipseObstacle(1, 5.0, 0.5, 1.0, 0.6, 0.3)]
 

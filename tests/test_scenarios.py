@@ -10,7 +10,7 @@ import pytest
 
 from conftest import ROOT, SCENARIOS
 from usv_companion.config import load_scenario
-from usv_companion.simulate import simulate
+from usv_companion.simulation.offline import simulate
 
 
 def run(name, noise_seed=None):

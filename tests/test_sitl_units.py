@@ -18,7 +18,7 @@ from sitl.params import ParamTable
 from sitl.sensors import RangeSensor, ray_ranges
 from sitl.streams import StreamSchedule
 from sitl.testing import ROOT
-from sitl.truth import hull_hits_ellipse
+from usv_companion.simulation.truth import hull_hits_ellipse
 from sitl.vehicle import Vehicle
 from sitl.world import World
 

@@ -75,7 +75,7 @@ def main(argv=None) -> int:
 
 
 def _simulate(args) -> int:
-    from .simulate import LOG_COLUMNS, simulate
+    from .simulation.offline import LOG_COLUMNS, simulate
 
     scenario = load_scenario(args.scenario)
     for out in (args.metrics, args.plot, args.log):

@@ -15,8 +15,8 @@ import os
 from pathlib import Path
 from typing import Optional
 
-from usv_companion.core.geometry import signed_distance
-from usv_companion.core.types import EllipseObstacle
+from ..core.geometry import signed_distance
+from ..core.types import EllipseObstacle
 
 COLUMNS = ("t", "north", "east", "yaw", "vx", "vy", "omega", "port_n", "starboard_n")
 

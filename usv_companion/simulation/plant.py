@@ -7,7 +7,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from usv_companion.core.model import ModelParams, body_accelerations, forces_to_wrench, wrap_angle
+from ..core.model import ModelParams, body_accelerations, forces_to_wrench, wrap_angle
+from ..scenario import Scenario
 
 
 @dataclass(frozen=True)
@@ -88,3 +89,13 @@ def _rk4(x, dt, m, f, T, sway_force, cn, ce):
     k4 = d(yaw + dt * k3[2], vx + dt * k3[3], vy + dt * k3[4], w + dt * k3[5])
     r = dt / 6.0
     return tuple(xi + r * (a + 2.0 * b + 2.0 * c + q) for xi, a, b, c, q in zip(x, k1, k2, k3, k4))
+
+
+def plant_for(scenario: Scenario) -> Plant:
+    """The plant of a scenario: its vessel with the truth's model scaling, lag and current."""
+    v = scenario.pilot.vessel
+    truth = scenario.truth
+    tau = truth.thruster_time_constant_s or v.thruster_time_constant_s
+    params = PlantParams(v.model.scaled(**truth.scale), v.separation_m, v.max_forward_n,
+                         v.max_reverse_n, tau, truth.current_n, truth.current_e)
+    return Plant(params, scenario.start_north, scenario.start_east, scenario.start_yaw)

@@ -1,4 +1,4 @@
-"""Offline closed loop: the Pilot against the SITL plant in one process, no MAVLink.
+"""Offline closed loop: the Pilot against the simulated plant in one process, no MAVLink.
 
 Fixed-step RK4 plant (its own truth parameters), the Pilot at the scenario's feedback rate,
 optional seeded pose noise. Deterministic: the same scenario and seed give the same numbers.
@@ -13,12 +13,12 @@ from typing import Optional
 
 import numpy as np
 
-from sitl.plant import Plant, PlantParams
-from sitl.truth import hull_hits_ellipse
-from .core.geometry import level, signed_distance
-from .core.pilot import Pilot
-from .core.types import Pose
-from .scenario import Scenario, obstacles_at
+from .plant import plant_for
+from .truth import hull_hits_ellipse
+from ..core.geometry import level, signed_distance
+from ..core.pilot import Pilot
+from ..core.types import Pose
+from ..scenario import Scenario, obstacles_at
 
 LOG_COLUMNS = ("t", "north", "east", "yaw", "vx", "vy", "omega", "est_vx", "est_vy", "est_omega",
                "target_north", "target_east", "mode", "obstacle_id", "desired_vn", "desired_ve",
@@ -30,15 +30,6 @@ class SimulationResult:
     metrics: dict
     log: list = field(default_factory=list)          # rows of LOG_COLUMNS at each control step
     snapshots: list = field(default_factory=list)    # (t, obstacles) at each switch
-
-
-def plant_for(scenario: Scenario) -> Plant:
-    v = scenario.pilot.vessel
-    truth = scenario.truth
-    tau = truth.thruster_time_constant_s or v.thruster_time_constant_s
-    params = PlantParams(v.model.scaled(**truth.scale), v.separation_m, v.max_forward_n,
-                         v.max_reverse_n, tau, truth.current_n, truth.current_e)
-    return Plant(params, scenario.start_north, scenario.start_east, scenario.start_yaw)
 
 
 def simulate(scenario: Scenario, keep_log: bool = True, seed: Optional[int] = None) -> SimulationResult:
