@@ -22,7 +22,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from usv_companion.config import load_scenario  # noqa: E402
-from usv_companion.daemon.demo import free_udp_port, mission_for, start_sitl, stop_process  # noqa: E402
+from usv_companion.daemon.demo import mission_for, start_sitl, stop_process  # noqa: E402
+from usv_companion.mavlink.transport import free_udp_port  # noqa: E402
 from usv_companion.daemon.runner import Runner  # noqa: E402
 
 

@@ -12,10 +12,8 @@ from __future__ import annotations
 import argparse
 import logging
 import math
-import os
 import signal
 import sys
-from pathlib import Path
 
 ENV_KEY = "USV_SITL_SIGNING_KEY"
 
@@ -49,18 +47,11 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _signing_key(args) -> bytes | None:
-    from usv_companion.mavlink import signing_key
-    text = None
-    if args.signing_key_file:
-        try:
-            text = Path(args.signing_key_file).read_text()
-        except OSError as exc:
-            raise _BadInput(f"{args.signing_key_file}: cannot read signing key ({exc.strerror})")
-        if not text.strip():
-            raise _BadInput(f"{args.signing_key_file}: signing key file is empty")
-    elif os.environ.get(ENV_KEY, "").strip():
-        text = os.environ[ENV_KEY]
-    return signing_key(text) if text is not None else None
+    from usv_companion.mavlink.transport import SigningKeyError, load_signing_key
+    try:
+        return load_signing_key(args.signing_key_file, ENV_KEY)
+    except SigningKeyError as exc:
+        raise _BadInput(str(exc)) from None
 
 
 class _BadInput(Exception):

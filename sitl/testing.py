@@ -13,7 +13,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -24,16 +23,9 @@ from typing import Callable, Optional
 from usv_companion.mavlink import connect
 from usv_companion.mavlink import dialect as d
 from usv_companion.mavlink import messages as mm
+from usv_companion.mavlink.transport import free_udp_port
 
 ROOT = Path(__file__).resolve().parent.parent
-
-
-def free_udp_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 class SitlProcess:

@@ -10,7 +10,8 @@ import socket
 from conftest import SCENARIOS
 from sitl.camera import CameraSettings
 from usv_companion.config import load_scenario
-from usv_companion.daemon.demo import free_udp_port, mission_for, start_sitl, stop_process
+from usv_companion.daemon.demo import mission_for, start_sitl, stop_process
+from usv_companion.mavlink.transport import free_udp_port
 from usv_companion.daemon.runner import Runner
 
 

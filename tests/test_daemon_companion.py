@@ -6,7 +6,9 @@ import pytest
 
 from conftest import SCENARIOS
 from usv_companion.config import load_scenario
-from usv_companion.daemon.companion import Companion, point_in_polygon
+from usv_companion.core.types import ThrustCommand
+from usv_companion.daemon.companion import Companion
+from usv_companion.daemon.control import point_in_polygon
 from usv_companion.daemon.demo import mission_for
 from usv_companion.mavlink import dialect as d
 from usv_companion.mavlink.messages import local_to_global
@@ -162,9 +164,12 @@ def test_skid_parameters_are_read_from_the_autopilot():
               "RC3_MIN": 1100, "RC3_TRIM": 1500, "RC3_MAX": 1900, "RC3_DZ": 30}
     for name, v in values.items():
         c.on_message(wire(d.MAVLink_param_value_message(name.encode(), float(v), d.MAV_PARAM_TYPE_REAL32, 100, 0)), 0.0)
-    assert c.profile.skid.thrust_asymmetry == 2.0 and c.profile.calibration[1] == (1100, 1500, 1900, 30)
-    assert c.profile.channels(c.last_cmd) == {1: 1500, 3: 1500}
-    assert c.profile.cfg.gcs_system_id == 250
+    (stop,) = c.profile.stop(0)
+    assert stop.source_system == 250                                   # SYSID_MYGCS
+    assert (stop.msg.chan1_raw, stop.msg.chan3_raw) == (1500, 1500)
+    # half reverse on both: MOT_THST_ASYM 2 halves the throttle, RC3's dead zone and range apply
+    (back,) = c.profile.command(ThrustCommand(0.0, 0.0, -0.5, -0.5), None, 0)
+    assert (back.msg.chan1_raw, back.msg.chan3_raw) == (1500, 1500 - 30 - round(0.25 * (1470 - 1100)))
 
 
 def test_stop_zeroes_then_releases(comp):

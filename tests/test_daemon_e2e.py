@@ -11,7 +11,8 @@ import yaml
 
 from conftest import SCENARIOS
 from usv_companion.config import load_scenario
-from usv_companion.daemon.demo import free_udp_port, mission_for, run_demo
+from usv_companion.daemon.demo import mission_for, run_demo
+from usv_companion.mavlink.transport import free_udp_port
 from usv_companion.simulation.offline import simulate
 
 

@@ -73,7 +73,7 @@ def test_ais_and_range_sensor_obstacles_become_tracks():
     od = d.MAVLink_obstacle_distance_message(20000, d.MAV_DISTANCE_SENSOR_LASER, ranges, 5, 20, 2000, 0.0,
                                              0.0, d.MAV_FRAME_BODY_FRD)
     c.on_message(wire(od), 0.0)
-    obs = c._obstacles(0.02)
+    obs = c.obstacles(0.02)
     ais = [o for o in obs if o.id >= 30000 and o.id < 40000]
     rng = [o for o in obs if 20000 <= o.id < 30000]
     assert len(ais) == 1 and ais[0].a > 5.0 and ais[0].vn == pytest.approx(1.0, abs=0.05)

@@ -12,7 +12,8 @@ import sys
 
 import pytest
 
-from sitl.testing import ROOT, SitlProcess, free_udp_port
+from sitl.testing import ROOT, SitlProcess
+from usv_companion.mavlink.transport import free_udp_port
 from usv_companion.mavlink import dialect as d
 from usv_companion.mavlink import messages as mm
 

@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 from .config import ConfigError, load_scenario
+from .daemon.profile_names import PROFILES
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -38,8 +39,7 @@ def _parser() -> argparse.ArgumentParser:
     dm.add_argument("scenario", nargs="?", help="scenario YAML (default: the paper's case 1)")
     dm.add_argument("--speedup", type=float, default=5.0, help="SITL speed-up (default 5)")
     dm.add_argument("--lockstep", action="store_true", help="SITL in lockstep instead (deterministic)")
-    dm.add_argument("--profile", default="sitl_exact", choices=("sitl_exact", "ardupilot_skid",
-                                                                "ardupilot_passthrough", "guided_velocity"))
+    dm.add_argument("--profile", default="sitl_exact", choices=PROFILES)
     dm.add_argument("--out", default="usv-demo", help="folder for tlog, decisions, truth and plot")
 
     pl = sub.add_parser("plot", help="draw a run from its decision log")

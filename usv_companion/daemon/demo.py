@@ -15,7 +15,6 @@ import dataclasses
 import json
 import math
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -23,6 +22,7 @@ from pathlib import Path
 from typing import Optional
 
 from ..config import load_scenario
+from ..mavlink.transport import free_udp_port
 from ..scenario import Scenario
 from .mission import InputConfig, LinkConfig, LogConfig, Mission, OutputConfig, SafetyConfig
 from .runner import Runner
@@ -41,12 +41,6 @@ def data_dir() -> Path:
 
 def default_scenario() -> Path:
     return data_dir() / "scenarios" / "paper_sim_case1.yaml"
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def mission_for(scenario: Scenario, device: str, profile: str = "sitl_exact",

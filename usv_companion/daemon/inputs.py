@@ -11,15 +11,30 @@ from typing import Optional
 
 from ..core.types import Pose, TargetState
 from ..mavlink import dialect as d
-from ..mavlink.messages import global_to_local
+from ..mavlink.messages import BadMessage, global_to_local
 from .mission import Origin
 
 #: a time_usec beyond ~30 years is UNIX epoch time, not time since boot
 _EPOCH_US = 10 ** 15
 
 
-class BadInput(ValueError):
+class BadInput(BadMessage):
     """A message field that must not be used."""
+
+
+#: the messages each pose source is assembled from (position first; ATTITUDE gives the heading
+#: of the position messages and the vehicle clock that stamps camera poses)
+POSE_MESSAGES: dict[str, tuple[str, ...]] = {
+    "odometry": ("ODOMETRY",),
+    "local_position": ("LOCAL_POSITION_NED", "ATTITUDE"),
+    "global_position": ("GLOBAL_POSITION_INT", "ATTITUDE"),
+    "camera": ("ATTITUDE",),
+}
+
+
+def pose_message_ids(source: str) -> tuple[int, ...]:
+    """MAVLink ids of `POSE_MESSAGES[source]` (the streams the daemon asks the autopilot for)."""
+    return tuple(getattr(d, f"MAVLINK_MSG_ID_{name}") for name in POSE_MESSAGES.get(source, ()))
 
 
 def _finite(*values: float):
@@ -78,9 +93,7 @@ class PoseInput:
         self._yaw: Optional[tuple[float, float]] = None     # (t, yaw) from ATTITUDE
         self.max_attitude_age_s = max_attitude_age_s
         self.last_t: Optional[float] = None
-        self.wanted = {"odometry": ("ODOMETRY",),
-                       "local_position": ("LOCAL_POSITION_NED", "ATTITUDE"),
-                       "global_position": ("GLOBAL_POSITION_INT", "ATTITUDE")}.get(source, ())
+        self.wanted = POSE_MESSAGES.get(source, ())
 
     def feed(self, msg) -> Optional[tuple[float, Pose]]:
         kind = msg.get_type()

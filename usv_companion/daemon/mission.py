@@ -13,11 +13,11 @@ from ..config import (ConfigError, Section, obstacles_from, pilot_from, read_yam
 from ..core.pilot import PilotConfig
 from ..core.types import EllipseObstacle
 from ..scenario import TargetMotion
+from .profile_names import PROFILES
 
 POSE_SOURCES = ("odometry", "local_position", "global_position", "camera")
 TARGET_SOURCES = ("follow_target", "system", "mission", "camera")
 OBSTACLE_SOURCES = ("ellipse", "ais", "obstacle_distance", "chart", "camera")
-PROFILES = ("ardupilot_skid", "ardupilot_passthrough", "sitl_exact", "guided_velocity")
 
 
 @dataclass(frozen=True)

@@ -13,9 +13,10 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from usv_companion.core.model import wrap_angle
 from usv_companion.core.types import EllipseObstacle
 from usv_companion.mavlink import dialect as d
-from usv_companion.mavlink.messages import global_to_local
+from usv_companion.mavlink.messages import BadMessage, global_to_local
 
 from .tracks import enclosing_ellipse
 
@@ -34,7 +35,7 @@ NORTH_FRAMES = (d.MAV_FRAME_GLOBAL, d.MAV_FRAME_LOCAL_NED)
 BODY_FRAMES = (d.MAV_FRAME_BODY_FRD, d.MAV_FRAME_LOCAL_FRD)
 
 
-class BadField(ValueError):
+class BadField(BadMessage):
     """A message field is non-finite, out of range or unsupported: drop the message."""
 
 
@@ -125,12 +126,8 @@ def _box_ellipse(north: float, east: float, heading: float, bow: float, stern: f
     e = east + fwd * sh + side * ch
     half_len, half_beam = 0.5 * (bow + stern), 0.5 * (port + stbd)
     if half_len >= half_beam:
-        return n, e, SQRT2 * half_len, SQRT2 * half_beam, _wrap_pi(heading)
-    return n, e, SQRT2 * half_beam, SQRT2 * half_len, _wrap_pi(heading + 0.5 * math.pi)
-
-
-def _wrap_pi(x: float) -> float:
-    return (x + math.pi) % (2.0 * math.pi) - math.pi
+        return n, e, SQRT2 * half_len, SQRT2 * half_beam, wrap_angle(heading)
+    return n, e, SQRT2 * half_beam, SQRT2 * half_len, wrap_angle(heading + 0.5 * math.pi)
 
 
 def _cdeg(value: float) -> Optional[float]:

@@ -10,19 +10,22 @@
   SET_POSITION_TARGET_LOCAL_NED (ArduPilot GUIDED, PX4 OFFBOARD); the autopilot tracks it.
 
 Forces become normalised propeller commands through the vessel's thruster curve. Every profile
-also has `stop()` (zero thrust, still overriding) and `release()` (hand control back).
+also has `stop()` (zero thrust, still overriding) and `release()` (hand control back). The
+autopilot's own parameters reach a profile only through `calibrate()`.
 """
 
 from __future__ import annotations
 
 import math
+import dataclasses
 from dataclasses import dataclass
-from typing import Optional
+from typing import Mapping, Optional
 
 from ..core.types import Status, ThrustCommand
 from ..core.vessel import Vessel
 from ..mavlink import dialect as d
 from .mission import OutputConfig, PassthroughProfile, SkidProfile
+from .profile_names import PROFILE_MODES, RC_OVERRIDE_PROFILES
 
 
 @dataclass(frozen=True)
@@ -82,9 +85,29 @@ def _override(target_system: int, target_component: int, channels: dict[int, int
 
 
 class Profile:
+    name = ""
+
     def __init__(self, cfg: OutputConfig, vessel: Vessel, target_system: int, target_component: int):
         self.cfg, self.vessel = cfg, vessel
         self.ts, self.tc = target_system, target_component
+        self.gcs_system_id = cfg.gcs_system_id
+
+    @property
+    def modes(self) -> tuple[str, ...]:
+        """The autopilot modes in which this profile's commands move the boat."""
+        return PROFILE_MODES[self.name]
+
+    @property
+    def uses_rc_overrides(self) -> bool:
+        return self.name in RC_OVERRIDE_PROFILES
+
+    def autopilot_parameters(self) -> tuple[str, ...]:
+        """Names of the autopilot parameters `calibrate` wants (none for most profiles)."""
+        return ()
+
+    def calibrate(self, params: Mapping[str, float]) -> list[str]:
+        """Take the autopilot's values of `autopilot_parameters()`; returns warnings."""
+        return []
 
     def command(self, cmd: ThrustCommand, status: Status, time_boot_ms: int) -> list[Outgoing]:
         raise NotImplementedError
@@ -96,12 +119,44 @@ class Profile:
         return []
 
 
+#: Rover's mixer parameters the skid-steer profile inverts (plus RCn_MIN/TRIM/MAX/DZ and the
+#: GCS system id, SYSID_MYGCS up to Rover 4.6)
+SKID_PARAMS = ("RCMAP_ROLL", "RCMAP_THROTTLE", "MOT_THST_ASYM", "MOT_THST_EXPO", "MOT_THR_MIN", "SYSID_MYGCS")
+
+
 class SkidSteerProfile(Profile):
+    name = "ardupilot_skid"
+
     def __init__(self, *args, skid: Optional[SkidProfile] = None):
         super().__init__(*args)
         self.skid = skid or self.cfg.skid
         #: per-channel RC calibration (min, trim, max, dead zone); the autopilot's, once read
         self.calibration: dict[int, tuple[int, int, int, int]] = {}
+
+    def autopilot_parameters(self) -> tuple[str, ...]:
+        if not self.cfg.skid.read_parameters:
+            return ()
+        k = self.cfg.skid
+        names = list(SKID_PARAMS)
+        for ch in (k.steering_channel, k.throttle_channel):
+            names += [f"RC{ch}_MIN", f"RC{ch}_TRIM", f"RC{ch}_MAX", f"RC{ch}_DZ"]
+        return tuple(names)
+
+    def calibrate(self, params: Mapping[str, float]) -> list[str]:
+        """Rover's channel map, mixer and RC calibration and GCS id, as the autopilot has them."""
+        p, k = params, self.cfg.skid
+        warnings = []
+        st, th = int(p["RCMAP_ROLL"]), int(p["RCMAP_THROTTLE"])
+        if (st, th) != (k.steering_channel, k.throttle_channel):
+            warnings.append(f"autopilot maps steering/throttle to {st}/{th}")
+        self.skid = dataclasses.replace(k, steering_channel=st, throttle_channel=th,
+                                        thrust_asymmetry=max(p["MOT_THST_ASYM"], 1.0),
+                                        thrust_expo=p["MOT_THST_EXPO"], throttle_min_pct=p["MOT_THR_MIN"])
+        for ch in (k.steering_channel, k.throttle_channel):
+            self.calibration[ch] = (int(p[f"RC{ch}_MIN"]), int(p[f"RC{ch}_TRIM"]),
+                                    int(p[f"RC{ch}_MAX"]), int(p[f"RC{ch}_DZ"]))
+        self.gcs_system_id = int(p["SYSID_MYGCS"])
+        return warnings
 
     def _pwm(self, channel: int, value: float) -> int:
         k = self.skid
@@ -117,17 +172,19 @@ class SkidSteerProfile(Profile):
                 k.throttle_channel: self._pwm(k.throttle_channel, throttle)}
 
     def command(self, cmd, status, time_boot_ms):
-        return [Outgoing(_override(self.ts, self.tc, self.channels(cmd)), self.cfg.gcs_system_id)]
+        return [Outgoing(_override(self.ts, self.tc, self.channels(cmd)), self.gcs_system_id)]
 
     def release(self):
         k = self.skid
         zero = {k.steering_channel: 0, k.throttle_channel: 0}
         if k.steering_channel > 8 or k.throttle_channel > 8:
             zero = {ch: (0 if ch <= 8 else 0xFFFE) for ch in zero}
-        return [Outgoing(_override(self.ts, self.tc, zero), self.cfg.gcs_system_id)]
+        return [Outgoing(_override(self.ts, self.tc, zero), self.gcs_system_id)]
 
 
 class PassthroughProfileOut(Profile):
+    name = "ardupilot_passthrough"
+
     def _pwm(self, c: float, p: PassthroughProfile) -> int:
         return rc_pwm(c, p.pwm_min, p.pwm_trim, p.pwm_max)
 
@@ -135,15 +192,17 @@ class PassthroughProfileOut(Profile):
         p = self.cfg.passthrough
         return [Outgoing(_override(self.ts, self.tc, {p.port_channel: self._pwm(cmd.port_cmd, p),
                                                        p.starboard_channel: self._pwm(cmd.starboard_cmd, p)}),
-                         self.cfg.gcs_system_id)]
+                         self.gcs_system_id)]
 
     def release(self):
         p = self.cfg.passthrough
         return [Outgoing(_override(self.ts, self.tc, {p.port_channel: 0, p.starboard_channel: 0}),
-                         self.cfg.gcs_system_id)]
+                         self.gcs_system_id)]
 
 
 class ExactProfile(Profile):
+    name = "sitl_exact"
+
     def command(self, cmd, status, time_boot_ms):
         return [Outgoing(d.MAVLink_usv_exact_thrust_message(time_boot_ms * 1000, self.ts, self.tc, 0,
                                                             cmd.port_n, cmd.starboard_n))]
@@ -161,6 +220,8 @@ _VEL_YAW = (d.POSITION_TARGET_TYPEMASK_X_IGNORE | d.POSITION_TARGET_TYPEMASK_Y_I
 
 
 class GuidedVelocityProfile(Profile):
+    name = "guided_velocity"
+
     def _target(self, time_boot_ms: int, vn: float, ve: float):
         mask = _VEL_YAW
         yaw = 0.0
@@ -181,7 +242,9 @@ class GuidedVelocityProfile(Profile):
         return [Outgoing(self._target(time_boot_ms, 0.0, 0.0))]
 
 
+PROFILE_CLASSES: dict[str, type[Profile]] = {
+    cls.name: cls for cls in (SkidSteerProfile, PassthroughProfileOut, ExactProfile, GuidedVelocityProfile)}
+
+
 def make_profile(cfg: OutputConfig, vessel: Vessel, target_system: int, target_component: int) -> Profile:
-    cls = {"ardupilot_skid": SkidSteerProfile, "ardupilot_passthrough": PassthroughProfileOut,
-           "sitl_exact": ExactProfile, "guided_velocity": GuidedVelocityProfile}[cfg.profile]
-    return cls(cfg, vessel, target_system, target_component)
+    return PROFILE_CLASSES[cfg.profile](cfg, vessel, target_system, target_component)

@@ -1,25 +1,27 @@
 """The imperative shell around `Companion`: the MAVLink link, the loop, signals, logs.
 
-The loop waits on the link's socket, hands every message to the companion, sends what it
+The loop waits on the link's sockets, hands every message to the companion, sends what it
 returns, and runs the companion's tick at least every `tick_s`. Disk writes go through
-background writers, so neither logging nor a slow disk delays a thruster command.
+background writers, so neither logging nor a slow disk delays a thruster command. The link is
+the project's transport (`usv_companion.mavlink.transport`): one parser per link, each UDP
+datagram parsed on its own, MAVLink 2 signing verified before any signing state changes.
 """
 
 from __future__ import annotations
 
 import logging
-import os
+import select
 import threading
 import time
 from pathlib import Path
 from typing import Callable, Optional
 
-from ..mavlink import connect, signing_key
-from ..mavlink.usv import HEADER_LEN_V1 as mavlink_header_v1
+from ..mavlink import transport as tp
 from .companion import Companion
 from .logs import open_logs
 from .mission import Mission
 from .outputs import Outgoing
+from .peer import PeerLock
 
 log = logging.getLogger(__name__)
 
@@ -40,59 +42,57 @@ class Runner:
         self.companion = Companion(mission, camera=camera)
         self.tick_s = tick_s
         self._stop = threading.Event()
-        self.conn = None
+        self.link: Optional[tp.MavlinkLink] = None
+        self.peer: Optional[PeerLock] = None
         name = Path(mission.source).stem
         self.tlog, self.jsonl = open_logs(log_dir or mission.logs.directory, name,
                                           mission.logs.tlog, mission.logs.decisions)
         self.sent = 0
         self.received = 0
-        self.foreign = 0                         # datagrams from other addresses than the peer
+        self._foreign_closed = 0                 # foreign datagrams of links closed before
         self.latencies_ns = None                 # set to a list to record pose -> command times
-        self._peer = None
 
     # --- link -----------------------------------------------------------------------------
+    @property
+    def foreign(self) -> int:
+        """Datagrams from other addresses than the vehicle's, dropped unparsed."""
+        return self._foreign_closed + (self.link.counters["screened_out"] if self.link else 0)
+
     def open(self):
         link = self.mission.link
         try:
-            self.conn = connect(self.device, source_system=link.system_id, source_component=link.component_id,
-                                robust_parsing=True, autoreconnect=True)
-        except Exception as exc:                  # pymavlink raises many kinds on bad devices
+            key = tp.load_signing_key(link.signing_key_file, link.signing_key_env)
+            signing = tp.Signing(key, allow_unsigned=link.allow_unsigned) if key is not None else None
+            self.link = tp.open_link(self.device, link.system_id, link.component_id, signing,
+                                     udp="udpin", follow_sender=False)
+        except (tp.LinkError, tp.SigningKeyError) as exc:
             raise LinkSetupError(f"cannot open {self.device}: {exc}") from exc
-        self._last_from = None
-        if getattr(self.conn, "udp_server", False):
-            self.conn.clients = set()            # nobody to send to until the vehicle speaks
+        self.peer = PeerLock(link.target_system, isinstance(self.link.transport, tp.UdpIn))
         if self.camera is not None and self.camera.thread is None:
             self.camera.start()
-        key = self._signing_key()
-        if key is not None:
-            allow = (lambda msg, link_id: True) if link.allow_unsigned else None
-            self.conn.setup_signing(key, sign_outgoing=True, allow_unsigned_callback=allow)
         log.info("link open on %s (system %d, component %d)", self.device, link.system_id, link.component_id)
 
-    def _signing_key(self) -> Optional[bytes]:
-        link = self.mission.link
-        if link.signing_key_file:
-            try:
-                text = Path(link.signing_key_file).read_text()
-            except OSError as exc:
-                raise LinkSetupError(f"{link.signing_key_file}: cannot read signing key ({exc.strerror})") from None
-            return signing_key(text)
-        env = os.environ.get(link.signing_key_env, "").strip()
-        return signing_key(env) if env else None
-
     def close(self):
-        if self.conn is not None:
+        if self.link is not None:
             try:
                 self.send(self.companion.on_stop(time.monotonic()))
             finally:
-                self.conn.close()
-                self.conn = None
+                self._close_link()
         if self.camera is not None:
             self.camera.stop()
         self._flush_records()
         for w in (self.tlog, self.jsonl):
             if w is not None:
                 w.close()
+
+    def _close_link(self):
+        link, self.link = self.link, None
+        if link is not None:
+            self._foreign_closed += link.counters["screened_out"]
+            try:
+                link.close()
+            except OSError:
+                pass
 
     # --- loop -----------------------------------------------------------------------------
     def stop(self):
@@ -104,7 +104,7 @@ class Runner:
 
     def run(self, until: Optional[Callable[[Companion], bool]] = None,
             progress: Optional[Callable[[Companion], None]] = None, progress_s: float = 0.5):
-        if self.conn is None:
+        if self.link is None:
             self.open()
         next_tick = next_progress = 0.0
         while not self._stop.is_set():
@@ -130,99 +130,49 @@ class Runner:
             if until is not None and until(self.companion):
                 break
 
+    def _wait(self, timeout: float) -> None:
+        fds = self.link.fds()
+        if fds:
+            select.select(fds, [], [], timeout)
+
     def _pump(self):
-        conn = self.conn
-        port = getattr(conn, "port", None)
-        if port is not None and hasattr(port, "fileno") and conn.fd != port.fileno():
-            conn.fd = port.fileno()              # pymavlink's TCP reconnect opened a new socket
-        conn.select(self.tick_s)
-        while True:
-            t0 = time.perf_counter_ns()
-            msgs = self._receive()
-            if msgs is None:
-                return
-            for msg in msgs:
-                self.received += 1
-                if self._peer is None:
-                    self._lock_peer(msg)
-                wall = time.monotonic()
-                if self.tlog is not None and msg.get_type() != "BAD_DATA":
-                    self.tlog.packet(self._stamp_us(), msg.get_msgbuf())
-                out = self.companion.on_message(msg, wall)
-                self.send(out)
-                if self.latencies_ns is not None and out and self.companion.last_pose_msg is msg:
-                    self.latencies_ns.append(time.perf_counter_ns() - t0)
-
-    def _receive(self) -> Optional[list]:
-        """The messages of the next datagram (UDP server) or the next message; None if none.
-
-        On a listening UDP link each datagram is parsed on its own, from its own sender:
-        pymavlink's udpin sends to every address that ever sent it a datagram and parses
-        them all with one parser, so a stray sender would receive the thruster commands,
-        could swallow the vehicle's frames into its own broken ones, and a frame of its that
-        passes the CRC could pose as the vehicle. Here the first address that speaks for the
-        target system becomes the peer; datagrams from any other address are counted as
-        foreign and dropped unparsed (share the vehicle with a GCS through mavlink-router).
-        """
-        conn = self.conn
-        if not getattr(conn, "udp_server", False):
-            msg = conn.recv_msg()
-            return None if msg is None else [msg]
-        try:
-            data, addr = conn.port.recvfrom(65535)
-        except (BlockingIOError, InterruptedError):
-            return None
-        if self._peer is not None and addr != self._peer:
-            self.foreign += 1
-            return []
-        self._last_from = addr
-        mav = conn.mav
-        msgs = mav.parse_buffer(data) or []
-        # a MAVLink frame never spans datagrams: drop whatever partial frame is left
-        mav.buf, mav.buf_index = bytearray(), 0
-        mav.expected_length, mav.have_prefix_error = mavlink_header_v1 + 2, False
-        for m in msgs:
-            conn.post_message(m)
-        return msgs
-
-    def _lock_peer(self, msg):
-        if self._last_from is not None and msg.get_type() != "BAD_DATA" \
-                and msg.get_srcSystem() == self.mission.link.target_system:
-            self._peer = self._last_from
-            self.conn.clients = {self._peer}
+        self._wait(self.tick_s)
+        peer = self.peer
+        for r in self.link.receive(peer.screen):
+            msg = r.msg
+            self.received += 1
+            if not peer.accept(msg, r.addr):
+                continue
+            if peer.peer is not None and self.link.transport.peer != peer.peer:
+                self.link.transport.peer = peer.peer
+            if self.tlog is not None and msg.get_type() != "BAD_DATA":
+                self.tlog.packet(self._stamp_us(), msg.get_msgbuf())
+            out = self.companion.on_message(msg, time.monotonic())
+            self.send(out)
+            if self.latencies_ns is not None and out and self.companion.last_pose_msg is msg:
+                self.latencies_ns.append(int((time.monotonic() - r.rx_time) * 1e9))
 
     def _reconnect(self):
-        try:
-            self.conn.close()
-        except Exception:                         # noqa: BLE001 - already broken
-            pass
-        self.conn = None
-        self._peer = None
-        while not self._stop.wait(self.mission.link.reconnect_s):
+        """Reopen the link: at once, then every `link.reconnect_s` until it opens or we stop."""
+        self._close_link()
+        while not self._stop.is_set():
             try:
                 self.open()
                 return
             except LinkSetupError as exc:
                 log.warning("%s", exc)
+            self._stop.wait(self.mission.link.reconnect_s)
 
     def send(self, outgoing: list[Outgoing]):
-        conn = self.conn
-        if conn is None:
+        link = self.link
+        if link is None:
             return
-        mav = conn.mav
         for item in outgoing:
-            own = mav.srcSystem
-            if item.source_system is not None:
-                mav.srcSystem = item.source_system
-            try:
-                mav.send(item.msg)
+            data = link.pack(item.msg, item.source_system)
+            if link.write(data):
                 self.sent += 1
-            except OSError as exc:
-                log.debug("send failed: %s", exc)
-            finally:
-                mav.srcSystem = own
             if self.tlog is not None:
-                self.tlog.packet(self._stamp_us(), item.msg.get_msgbuf())
+                self.tlog.packet(self._stamp_us(), data)
 
     def _stamp_us(self) -> int:
         return int((self.companion.clock.now or 0.0) * 1e6)

@@ -15,7 +15,9 @@ from typing import Hashable, Iterable, Optional
 
 import numpy as np
 
+from usv_companion.core.association import ROUND_AXIS_RATIO, greedy_gated_match, too_round_to_orient
 from usv_companion.core.geometry import signed_distance
+from usv_companion.core.model import wrap_angle
 from usv_companion.core.types import EllipseObstacle
 
 #: Id ranges for tracks whose source has no usable id: [start, end).
@@ -129,10 +131,7 @@ def _axis_angle(n: float, e: float) -> float:
 
 def _wrap_half(x: float) -> float:
     """Angle modulo pi into (-pi/2, pi/2] (an ellipse is symmetric under a half turn)."""
-    y = math.fmod(x + 0.5 * math.pi, math.pi)
-    if y <= 0.0:
-        y += math.pi
-    return y - 0.5 * math.pi
+    return -0.5 * wrap_angle(-2.0 * x)
 
 
 # --- ellipse-ellipse relations ---------------------------------------------------------------
@@ -265,7 +264,7 @@ class _Track:
 
 
 #: Below this axis ratio b/a an ellipse's orientation is trusted for turn-rate estimation.
-ROUND_RATIO = 0.95
+ROUND_RATIO = ROUND_AXIS_RATIO
 
 
 class ObstacleTracks:
@@ -330,20 +329,12 @@ class ObstacleTracks:
         """
         self.expire(t)
         tracks = [tr for tr in self._tracks.values() if tr.source == source]
-        pairs = []
-        for i, ob in enumerate(ellipses):
-            for j, tr in enumerate(tracks):
-                p = tr.last.at(t - tr.t)
-                dist = math.hypot(ob.north - p.north, ob.east - p.east)
-                if dist <= self.gate_m:
-                    pairs.append((dist, i, j))
+        predicted = [(p.north, p.east) for p in (tr.last.at(t - tr.t) for tr in tracks)]
+        matched = greedy_gated_match(predicted, [(ob.north, ob.east) for ob in ellipses], self.gate_m)
         ids: list[Optional[int]] = [None] * len(ellipses)
-        used = set()
-        for _, i, j in sorted(pairs):
-            if ids[i] is None and j not in used:
-                used.add(j)
-                ids[i] = tracks[j].id
-                self._fold(tracks[j], ellipses[i], t, False, False)
+        for i, j in sorted(matched.items()):
+            ids[i] = tracks[j].id
+            self._fold(tracks[j], ellipses[i], t, False, False)
         for i, ob in enumerate(ellipses):
             if ids[i] is None:
                 tid = self._allocate(UNKEYED_IDS)
@@ -430,7 +421,7 @@ class ObstacleTracks:
 
     def _filter_orientation(self, tr: _Track, ob: EllipseObstacle, dt: float) -> float:
         """Turn rate from the orientation, unwrapped modulo pi; zero for near-round shapes."""
-        if ob.b >= ROUND_RATIO * ob.a:
+        if too_round_to_orient(ob.a, ob.b, ROUND_RATIO):
             tr.phi.reset(ob.orientation, 0.0)
             return 0.0
         if dt == 0.0:

@@ -1,21 +1,20 @@
 """MAVLink helpers shared by the SITL and the companion daemon.
 
-Importing this package sets ``MAVLINK20=1`` (before pymavlink.mavutil is first imported, so
-pymavlink speaks MAVLink 2: ODOMETRY, AIS_VESSEL and signing need it) and installs the project
-dialect (`usv.xml`: common.xml plus the USV_* messages) as mavutil's message set.
+    from usv_companion.mavlink import dialect            # the project dialect (usv.xml), MAVLink 2
+    from usv_companion.mavlink.transport import open_link  # the project's own links (daemon, SITL)
 
-    from usv_companion.mavlink import mavutil, dialect, connect
+`dialect` is pymavlink's generated module of `usv.xml` (common.xml plus the USV_* messages);
+it speaks MAVLink 2 by itself. Importing this package changes nothing in pymavlink: `connect()`
+gives a `mavutil` connection with the project dialect for tools and tests that want pymavlink's
+client API (recv_match, message hooks, ...), and patches nothing globally.
 """
 
 from __future__ import annotations
 
 import os
 
-os.environ["MAVLINK20"] = "1"
-
-from pymavlink import mavutil  # noqa: E402
-
-from . import usv as dialect  # noqa: E402
+from . import usv as dialect
+from .transport import load_signing_key, signing_key
 
 #: pymavlink version the committed module `usv.py` was generated with.
 GENERATED_WITH_PYMAVLINK = "2.4.50"
@@ -52,36 +51,22 @@ if getattr(dialect, "mcrf4xx", None) is None:
     dialect.x25crc = _X25CrcC
 
 
-def install_dialect() -> None:
-    """Make mavutil build every new connection with the project dialect (a superset of common)."""
-    mavutil.mavlink = dialect
-
-
-install_dialect()
-
-
 def connect(device: str, source_system: int = 255, source_component: int = 190, **kwargs):
-    """`mavutil.mavlink_connection` speaking MAVLink 2 with the project dialect."""
-    install_dialect()
+    """A pymavlink `mavutil.mavlink_connection` whose parser and packer is the project dialect.
+
+    For clients (tests, tools): the daemon and the SITL use `transport.open_link`. pymavlink's
+    mavutil picks MAVLink 1 unless MAVLINK20 is set when it is first imported, so this sets it
+    (if unset) before that import; only this connection's `mav` is replaced, nothing global.
+    """
+    os.environ.setdefault("MAVLINK20", "1")
+    from pymavlink import mavutil
+
     conn = mavutil.mavlink_connection(device, source_system=source_system,
                                       source_component=source_component, **kwargs)
-    if not isinstance(conn.mav, dialect.MAVLink):
-        conn.mav = dialect.MAVLink(conn, srcSystem=source_system, srcComponent=source_component)
+    conn.mav = dialect.MAVLink(conn, srcSystem=source_system, srcComponent=source_component)
+    conn.mav.robust_parsing = bool(kwargs.get("robust_parsing", False))
     conn.WIRE_PROTOCOL_VERSION = "2.0"
     return conn
 
 
-def signing_key(text: str) -> bytes:
-    """A 32-byte MAVLink 2 signing key from 64 hex digits, or else sha256 of a passphrase."""
-    import hashlib
-
-    s = text.strip()
-    if len(s) == 64:
-        try:
-            return bytes.fromhex(s)
-        except ValueError:
-            pass
-    return hashlib.sha256(s.encode()).digest()
-
-
-__all__ = ["mavutil", "dialect", "connect", "install_dialect", "signing_key", "GENERATED_WITH_PYMAVLINK"]
+__all__ = ["dialect", "connect", "signing_key", "load_signing_key", "GENERATED_WITH_PYMAVLINK"]

@@ -1,7 +1,8 @@
 """Builders and readers for the messages the SITL and the companion daemon exchange.
 
-Builders return dialect message objects (send them with ``conn.mav.send(msg)``); readers turn
-received messages into core types and raise ValueError on non-finite or out-of-range fields.
+Builders return dialect message objects (send them with ``link.send(msg)``); readers turn
+received messages into core types and raise `BadMessage` (a ValueError) on non-finite or
+out-of-range fields.
 Local NED <-> lat/lon uses ArduPilot's flat-earth scaling, so round trips match Rover's own.
 """
 
@@ -12,6 +13,14 @@ import math
 from usv_companion.core.types import EllipseObstacle
 
 from . import dialect as d
+
+class BadMessage(ValueError):
+    """A received message whose fields cannot be used (non-finite, out of range, unsupported).
+
+    The one kind of error a message reader may raise for its input: receivers drop and count
+    such messages; any other exception is a bug and propagates.
+    """
+
 
 #: metres per degree of latitude (ArduPilot LOCATION_SCALING_FACTOR, Earth radius 6378100 m).
 METRES_PER_DEG = 0.011131884502145034 * 1e7
@@ -59,14 +68,14 @@ def ellipse_obstacle(ob: EllipseObstacle, time_usec: int, simulated: bool = Fals
 
 
 def ellipse_from_message(msg) -> EllipseObstacle:
-    """EllipseObstacle from USV_ELLIPSE_OBSTACLE; ValueError if a field is unusable."""
+    """EllipseObstacle from USV_ELLIPSE_OBSTACLE; BadMessage if a field is unusable."""
     vals = (msg.north, msg.east, msg.semi_major, msg.semi_minor, msg.orientation)
     if not all(math.isfinite(v) for v in vals):
-        raise ValueError("non-finite ellipse field")
+        raise BadMessage("non-finite ellipse field")
     if msg.frame != d.MAV_FRAME_LOCAL_NED:
-        raise ValueError(f"unsupported frame {msg.frame}")
+        raise BadMessage(f"unsupported frame {msg.frame}")
     if not (msg.semi_major > 0.0 and 0.0 < msg.semi_minor <= msg.semi_major):
-        raise ValueError("semi-axes must satisfy semi_major >= semi_minor > 0")
+        raise BadMessage("semi-axes must satisfy semi_major >= semi_minor > 0")
     vn = msg.vn if msg.flags & d.USV_ELLIPSE_FLAGS_VELOCITY_VALID and math.isfinite(msg.vn) else 0.0
     ve = msg.ve if msg.flags & d.USV_ELLIPSE_FLAGS_VELOCITY_VALID and math.isfinite(msg.ve) else 0.0
     w = msg.turn_rate if msg.flags & d.USV_ELLIPSE_FLAGS_TURN_RATE_VALID and math.isfinite(msg.turn_rate) else 0.0
@@ -83,18 +92,40 @@ def exact_thrust(port_n: float, starboard_n: float, time_usec: int = 0, target_s
 
 
 def thrust_from_message(msg, limit_n: float = 1e4) -> tuple[float, float]:
-    """(port_n, starboard_n) from USV_EXACT_THRUST; ValueError if non-finite or beyond limit_n."""
+    """(port_n, starboard_n) from USV_EXACT_THRUST; BadMessage if non-finite or beyond limit_n."""
     if msg.flags & d.USV_THRUST_FLAGS_STOP:
         return 0.0, 0.0
     p, s = msg.port_n, msg.starboard_n
     if not (math.isfinite(p) and math.isfinite(s)):
-        raise ValueError("non-finite thrust")
+        raise BadMessage("non-finite thrust")
     if abs(p) > limit_n or abs(s) > limit_n:
-        raise ValueError(f"thrust beyond {limit_n} N")
+        raise BadMessage(f"thrust beyond {limit_n} N")
     return p, s
 
 
 # --- standard messages ----------------------------------------------------------------------
+#: STATUSTEXT carries at most 50 characters
+STATUSTEXT_LEN = 50
+
+
+def statustext(severity: int, text: str) -> d.MAVLink_statustext_message:
+    """STATUSTEXT of `text`, cut to the 50 characters the message holds."""
+    return d.MAVLink_statustext_message(severity, text[:STATUSTEXT_LEN].encode())
+
+
+def command_long(target_system: int, target_component: int, command: int,
+                 *params: float) -> d.MAVLink_command_long_message:
+    """COMMAND_LONG with up to seven parameters (the rest zero), first transmission."""
+    p = list(params) + [0.0] * (7 - len(params))
+    return d.MAVLink_command_long_message(target_system, target_component, command, 0, *p)
+
+
+def param_name(raw) -> str:
+    """A parameter id as text (bytes from a locally built message, str from a parsed one)."""
+    name = raw.decode("ascii", "replace") if isinstance(raw, (bytes, bytearray)) else str(raw)
+    return name.split("\0", 1)[0]
+
+
 def rc_override(channels: dict[int, int], target_system: int = 1,
                 target_component: int = 1) -> d.MAVLink_rc_channels_override_message:
     """RC_CHANNELS_OVERRIDE setting the given channels (1-based -> PWM µs); others unchanged.

@@ -4,12 +4,13 @@ constant-velocity Kalman filters, expiry when a track has not been seen for a wh
 from __future__ import annotations
 
 import itertools
-import math
 from dataclasses import dataclass
 from typing import Optional, Sequence
 
 import numpy as np
 
+from ..core.association import ROUND_AXIS_RATIO, greedy_gated_match, too_round_to_orient
+from ..core.model import wrap_angle
 from ..core.types import EllipseObstacle, TargetState
 
 
@@ -23,7 +24,7 @@ class TrackConfig:
     turn_accel_noise: float = 0.5         # rad/s^2, process noise of the orientation filter
     orientation_noise_rad: float = 0.02
     size_smoothing: float = 0.3           # weight of a new semi-axis measurement (1 = no smoothing)
-    round_ratio: float = 0.95             # b/a above this: orientation unobservable, turn rate 0
+    round_ratio: float = ROUND_AXIS_RATIO  # b/a at or above this: orientation unobservable, turn rate 0
 
 
 class Kalman1D:
@@ -53,12 +54,7 @@ class Kalman1D:
 
 def wrap_half_pi(x: float) -> float:
     """Angle modulo pi into (-pi/2, pi/2] (an ellipse's orientation)."""
-    x = math.fmod(x, math.pi)
-    if x <= -math.pi / 2:
-        x += math.pi
-    elif x > math.pi / 2:
-        x -= math.pi
-    return x
+    return -0.5 * wrap_angle(-2.0 * x)
 
 
 @dataclass(frozen=True)
@@ -86,7 +82,7 @@ class Track:
         self.hits = 1
 
     def _round(self) -> bool:
-        return self.a <= 0.0 or self.b >= self.cfg.round_ratio * self.a
+        return too_round_to_orient(self.a, self.b, self.cfg.round_ratio)
 
     def predict_to(self, t: float):
         dt = t - self.t
@@ -150,19 +146,10 @@ class TrackSet:
         """Feed one frame's detections at time t; returns the tracks each detection went to."""
         for tr in self.tracks:
             tr.predict_to(t)
-        pairs = []
-        for i, tr in enumerate(self.tracks):
-            pn, pe = tr.position_at(t)
-            for j, d in enumerate(detections):
-                dist = math.hypot(d.north - pn, d.east - pe)
-                if dist <= self.cfg.gate_m:
-                    pairs.append((dist, i, j))
-        pairs.sort()
-        used_t, used_d = set(), {}
-        for dist, i, j in pairs:
-            if i in used_t or j in used_d:
-                continue
-            used_t.add(i)
+        matched = greedy_gated_match([tr.position_at(t) for tr in self.tracks],
+                                     [(d.north, d.east) for d in detections], self.cfg.gate_m)
+        used_d = {}
+        for j, i in matched.items():
             used_d[j] = self.tracks[i]
             self.tracks[i].update(detections[j], t)
         for j, d in enumerate(detections):

@@ -1,0 +1,136 @@
+"""The daemon's parts one by one, without sockets: autopilot state, handshake, control step,
+reporting, peer lock, profiles; and that a bug in a handler surfaces instead of being counted."""
+
+import math
+from collections import Counter
+
+import pytest
+
+from conftest import SCENARIOS
+from test_daemon_companion import heartbeat, odometry, wire
+from usv_companion.config import load_scenario
+from usv_companion.core.types import Pose, TargetState, ThrustCommand
+from usv_companion.daemon.autopilot import AutopilotState
+from usv_companion.daemon.companion import Companion
+from usv_companion.daemon.control import ControlStep
+from usv_companion.daemon.demo import mission_for
+from usv_companion.daemon.handshake import PARAM_TIMEOUT_S, Handshake
+from usv_companion.daemon.outputs import PROFILE_CLASSES
+from usv_companion.daemon.profile_names import PROFILE_MODES, PROFILES
+from usv_companion.daemon.records import DecisionLog
+from usv_companion.daemon.reporting import Reporter
+from usv_companion.mavlink import dialect as d
+
+
+@pytest.fixture(scope="module")
+def mission():
+    return mission_for(load_scenario(SCENARIOS / "paper_sim_case2.yaml"), "udpin:127.0.0.1:1")
+
+
+def test_autopilot_state_follows_heartbeats_clock_and_restarts():
+    ap = AutopilotState(1, 1)
+    assert not ap.found and not ap.is_autopilot(wire(heartbeat(), src=2))
+    ch = ap.observe(heartbeat(armed=False, mode=4), 5.0)
+    assert ch.found and ap.found and not ap.armed and ap.mode == 4
+    ch = ap.observe(heartbeat(armed=True, mode=0), 6.0)
+    assert not ch.found and ch.armed_changed and ch.mode_changed and ap.armed and ap.mode == 0
+    assert not ap.observe(odometry(20.0, 0, 0, 0), 6.1).restarted
+    assert ap.observe(odometry(0.5, 0, 0, 0), 6.2).restarted and ap.clock.now == 0.5
+    assert not ap.silent(7.0, 1.0) and ap.silent(7.3, 1.0)
+
+
+def test_handshake_retries_until_confirmed_then_gives_up():
+    log = DecisionLog()
+    hs = Handshake(1, 1, (d.MAVLINK_MSG_ID_ODOMETRY,), 50.0, {"MOT_SLEWRATE": 0.0}, ("RC1_MIN", "RC1_MAX"),
+                   log, lambda: False)
+    out = [o.msg for o in hs.tick(0.0)]
+    kinds = sorted(m.get_type() for m in out)
+    assert kinds == ["COMMAND_LONG"] * 3 + ["PARAM_REQUEST_READ"] * 2 + ["PARAM_SET"]
+    assert hs.tick(0.5) == []                                          # retries wait a period
+    hs.on_stream(d.MAVLINK_MSG_ID_ODOMETRY)
+    assert hs.on_param_value("RC1_MIN", 1100.0) is None
+    assert hs.on_param_value("RC1_MAX", 1900.0) == {"RC1_MIN": 1100.0, "RC1_MAX": 1900.0}
+    again = [o.msg for o in hs.tick(2.0)]
+    assert not any(m.get_type() == "COMMAND_LONG" and m.command == d.MAV_CMD_SET_MESSAGE_INTERVAL for m in again)
+    assert not any(m.get_type() == "PARAM_REQUEST_READ" for m in again)
+    assert hs.params_pending
+    late = [o.msg for o in hs.tick(PARAM_TIMEOUT_S + 1.0)]
+    assert not hs.params_pending and any(m.get_type() == "STATUSTEXT" for m in late)
+    assert any(r["event"] == "param_timeout" for r in log.pending if r["type"] == "event")
+    hs.restart()
+    assert hs.params_pending                                           # asked again after a reboot
+
+
+def test_handshake_confirms_a_param_only_at_the_value_set():
+    hs = Handshake(1, 1, (), 50.0, {"RC_OVERRIDE_TIME": 0.5}, (), DecisionLog(), lambda: True)
+    hs.on_param_value("RC_OVERRIDE_TIME", 3.0)
+    assert hs.params_pending
+    hs.on_param_value("RC_OVERRIDE_TIME", 0.5)
+    assert not hs.params_pending
+
+
+def test_control_step_geofence_refusals_and_thrust_limit(mission):
+    import dataclasses
+    fenced = dataclasses.replace(mission, safety=dataclasses.replace(
+        mission.safety, geofence=((-1, -1), (-1, 1), (1, 1), (1, -1)), max_thrust_fraction=0.5))
+    counters = Counter()
+    cs = ControlStep(fenced, counters)
+    assert cs.outside_geofence(Pose(2, 0, 0)) and not cs.outside_geofence(Pose(0, 0, 0))
+    res = cs.step(0.01, Pose(0, 0, 0), TargetState(11, 10), [])
+    f = mission.pilot.vessel.max_forward_n
+    assert res.command is not None and max(res.command.port_n, res.command.starboard_n) <= 0.5 * f + 1e-9
+    res = cs.step(0.005, Pose(0, 0, 0), TargetState(11, 10), [])         # time went back: refused
+    assert res.command is None and "refused" in res.refused and counters["pilot_refused"] == 1
+
+
+def test_reporter_says_switch_catch_and_inside_once(mission):
+    log = DecisionLog()
+    rep = Reporter(log, catch_radius_m=0.5, inflation_m=0.1, step_every=2, named_values_hz=0.0)
+    cs = ControlStep(mission, Counter())
+    from usv_companion.core.types import EllipseObstacle
+    ob = EllipseObstacle(7, 0.0, 0.0, 1.0, 1.0)
+    res = cs.step(0.01, Pose(0, 0, 0), TargetState(0.2, 0.0), [ob])
+    texts = [o.msg.text for o in rep.after_step(0.01, Pose(0, 0, 0), res.status, res.command,
+                                                TargetState(0.2, 0.0), [ob], 1)]
+    assert any("caught" in t for t in texts) and any("inside obstacle 7" in t for t in texts)
+    res = cs.step(0.02, Pose(0, 0, 0), TargetState(0.2, 0.0), [ob])
+    texts = [o.msg.text for o in rep.after_step(0.02, Pose(0, 0, 0), res.status, res.command,
+                                                TargetState(0.2, 0.0), [ob], 2)]
+    assert not any("caught" in t or "inside" in t for t in texts)
+    assert rep.caught_t == 0.01 and [r["t"] for r in log.pending if r["type"] == "step"] == [0.02]
+
+
+def test_profile_names_live_in_one_table():
+    assert sorted(PROFILE_CLASSES) == sorted(PROFILES) == sorted(PROFILE_MODES)
+    from usv_companion.cli import _parser
+    demo = next(a for a in _parser()._subparsers._group_actions[0].choices["demo"]._actions if a.dest == "profile")
+    assert tuple(demo.choices) == PROFILES
+
+
+def test_a_bug_in_a_handler_surfaces(mission):
+    """Only malformed input is dropped and counted: a programming error propagates."""
+    c = Companion(mission)
+    c.on_message(heartbeat(), 0.0)
+
+    class Broken:                                 # a HOME_POSITION without its fields
+        def get_type(self):
+            return "HOME_POSITION"
+
+        def get_srcSystem(self):
+            return 1
+
+        def get_srcComponent(self):
+            return 1
+
+    with pytest.raises(AttributeError):
+        c.on_message(Broken(), 0.0)
+    assert not any(k.startswith("dropped") for k in c.counters)
+
+
+def test_malformed_input_is_dropped_and_counted(mission):
+    c = Companion(mission)
+    c.on_message(heartbeat(), 0.0)
+    bad = d.MAVLink_param_value_message(b"RC1_MIN", math.nan, d.MAV_PARAM_TYPE_REAL32, 1, 0)
+    assert c.on_message(wire(bad), 0.0) == []
+    assert c.counters["dropped_PARAM_VALUE"] == 1
+    assert ThrustCommand.zero().is_finite()
