@@ -54,7 +54,8 @@ def ellipse(t, oid, n, e):
 
 
 def servo(t):
-    return wire(d.MAVLink_servo_output_raw_message(int(t * 1e6), 0, *([1500] * 8)))
+    """A message that only moves the vehicle clock (SYSTEM_TIME: time_boot_ms)."""
+    return wire(d.MAVLink_system_time_message(0, int(t * 1000)))
 
 
 def kinds(out):
@@ -130,8 +131,10 @@ def test_geofence_holds(comp):
     for msg in (heartbeat(), home(), follow(0.0, 11.0, 10.0)):
         c.on_message(msg, 0.0)
     assert thrust(c.on_message(odometry(0.01, 0.5, 0.5, 1.0), 0.0))[0].flags == 0
-    out = c.on_message(odometry(0.02, 1.5, 0.5, 1.0), 0.0)
+    out = c.on_message(odometry(0.3, 1.5, 0.5, 1.0), 0.0)
     assert thrust(out)[0].flags & d.USV_THRUST_FLAGS_STOP and c.failsafe == "outside geofence"
+    out = c.on_message(odometry(0.31, 1.5, 0.5, 1.0), 0.0)                # still outside: held
+    assert thrust(out)[0].flags & d.USV_THRUST_FLAGS_STOP and "STATUSTEXT" not in kinds(out)
     assert point_in_polygon(0, 0, [(-1, -1), (-1, 1), (1, 1), (1, -1)])
 
 
@@ -145,8 +148,14 @@ def test_setup_requests_streams_home_mode_and_arming():
     cmds = {(o.msg.command, o.msg.param1) for o in out if o.msg.get_type() == "COMMAND_LONG"}
     assert (d.MAV_CMD_SET_MESSAGE_INTERVAL, d.MAVLINK_MSG_ID_ODOMETRY) in cmds
     assert (d.MAV_CMD_REQUEST_MESSAGE, d.MAVLINK_MSG_ID_HOME_POSITION) in cmds
-    assert any(cmd == d.MAV_CMD_DO_SET_MODE for cmd, _ in cmds)
     assert "STATUSTEXT" in kinds(out)                              # "vehicle in HOLD"
+    # the command timeout comes first (a bounded stop before any thrust), then mode and arming
+    (ps,) = [o.msg for o in out if o.msg.get_type() == "PARAM_SET"]
+    assert (ps.param_id, ps.param_value) == ("RC_OVERRIDE_TIME", 0.5)
+    assert not any(cmd == d.MAV_CMD_DO_SET_MODE for cmd, _ in cmds)
+    c.on_message(wire(d.MAVLink_param_value_message(b"RC_OVERRIDE_TIME", 0.5, d.MAV_PARAM_TYPE_REAL32, 1, 0)), 0.0)
+    out = c.on_tick(1.0)
+    assert any(o.msg.get_type() == "COMMAND_LONG" and o.msg.command == d.MAV_CMD_DO_SET_MODE for o in out)
     out = c.on_message(heartbeat(armed=False, mode=0), 0.0) + c.on_tick(5.0)
     assert (d.MAV_CMD_COMPONENT_ARM_DISARM, 1.0) in {(o.msg.command, o.msg.param1) for o in out
                                                       if o.msg.get_type() == "COMMAND_LONG"}

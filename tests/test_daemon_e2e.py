@@ -143,7 +143,7 @@ def test_the_daemon_reconnects_when_the_vehicle_restarts(tmp_path):
         stop_process(first)
         second = sitl(tmp_path / "t2.json")
         t0 = time.monotonic()
-        runner.run(until=lambda c: (c.clock.reboots > 0 and (c.clock.now or 0.0) > 3.0) or time.monotonic() - t0 > 60)
+        runner.run(until=lambda c: (c.clock.reboots > 0 and (c.clock.now or 0.0) > 6.0) or time.monotonic() - t0 > 60)
         after = runner.companion.steps
     finally:
         runner.close()

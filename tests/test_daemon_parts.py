@@ -35,13 +35,16 @@ def test_autopilot_state_follows_heartbeats_clock_and_restarts():
     ch = ap.observe(heartbeat(armed=True, mode=0), 6.0)
     assert not ch.found and ch.armed_changed and ch.mode_changed and ap.armed and ap.mode == 0
     assert not ap.observe(odometry(20.0, 0, 0, 0), 6.1).restarted
-    assert ap.observe(odometry(0.5, 0, 0, 0), 6.2).restarted and ap.clock.now == 0.5
+    # a clock going back is a restart once three messages agree on the new time line
+    assert not ap.observe(odometry(0.5, 0, 0, 0), 6.2).restarted and ap.clock.now == 20.0
+    assert not ap.observe(odometry(0.51, 0, 0, 0), 6.2).restarted
+    assert ap.observe(odometry(0.52, 0, 0, 0), 6.2).restarted and ap.clock.now == 0.52
     assert not ap.silent(7.0, 1.0) and ap.silent(7.3, 1.0)
 
 
 def test_handshake_retries_until_confirmed_then_gives_up():
     log = DecisionLog()
-    hs = Handshake(1, 1, (d.MAVLINK_MSG_ID_ODOMETRY,), 50.0, {"MOT_SLEWRATE": 0.0}, ("RC1_MIN", "RC1_MAX"),
+    hs = Handshake(1, 1, {d.MAVLINK_MSG_ID_ODOMETRY: 50.0}, {"MOT_SLEWRATE": 0.0}, ("RC1_MIN", "RC1_MAX"),
                    log, lambda: False)
     out = [o.msg for o in hs.tick(0.0)]
     kinds = sorted(m.get_type() for m in out)
@@ -62,7 +65,7 @@ def test_handshake_retries_until_confirmed_then_gives_up():
 
 
 def test_handshake_confirms_a_param_only_at_the_value_set():
-    hs = Handshake(1, 1, (), 50.0, {"RC_OVERRIDE_TIME": 0.5}, (), DecisionLog(), lambda: True)
+    hs = Handshake(1, 1, {}, {"RC_OVERRIDE_TIME": 0.5}, (), DecisionLog(), lambda: True)
     hs.on_param_value("RC_OVERRIDE_TIME", 3.0)
     assert hs.params_pending
     hs.on_param_value("RC_OVERRIDE_TIME", 0.5)

@@ -129,9 +129,12 @@ def _run(args) -> int:
         runner.run()
     finally:
         runner.close()
+        dropped = runner.dropped()
+        detail = ", ".join(f"{k} {v}" for k, v in sorted(dropped.items()))
+        lag = runner.companion.lag.summary()
         print(f"usv-companion: stopped; {runner.received} messages in, {runner.sent} out; "
-              f"dropped: {sum(v for k, v in runner.companion.counters.items() if k.startswith('dropped') or k == 'bad_data')}",
-              file=sys.stderr)
+              f"dropped: {sum(dropped.values())}{f' ({detail})' if detail else ''}; "
+              f"lag max {lag['max_s'] * 1e3:.0f} ms", file=sys.stderr)
     return EXIT_OK
 
 

@@ -2,7 +2,7 @@
 and the parameters an output profile reads, each retried until it takes.
 
 Sans I/O: `tick(wall)` returns the requests due; `on_stream`, `on_param_value` take the
-autopilot's answers. Parameters the mission sets are confirmed by the autopilot's PARAM_VALUE,
+autopilot's answers (range-checked by the caller). Parameters the mission sets are confirmed by the autopilot's PARAM_VALUE,
 or given up on after `PARAM_TIMEOUT_S`; those the profile reads are asked for once a second
 until every one has arrived, then handed over together (`on_param_value` returns them).
 """
@@ -25,11 +25,11 @@ PARAM_RETRY_S = 1.0
 
 
 class Handshake:
-    def __init__(self, target_system: int, target_component: int, stream_ids: tuple[int, ...],
-                 stream_rate_hz: float, set_params: Mapping[str, float], read_params: tuple[str, ...],
+    def __init__(self, target_system: int, target_component: int, streams: Mapping[int, float],
+                 set_params: Mapping[str, float], read_params: tuple[str, ...],
                  records: DecisionLog, origin_known: Callable[[], bool]):
         self.ts, self.tc = target_system, target_component or 1
-        self.stream_ids, self.stream_rate_hz = stream_ids, stream_rate_hz
+        self.streams = dict(streams)                # message id -> rate (Hz)
         self.set_params, self.read_params = dict(set_params), tuple(read_params)
         self.records, self.origin_known = records, origin_known
         self.timer = Periodic()
@@ -51,7 +51,7 @@ class Handshake:
 
     def on_stream(self, msg_id: int) -> None:
         """A message of a requested stream arrived: stop asking for it."""
-        if msg_id in self.stream_ids:
+        if msg_id in self.streams:
             self.streams_ok.add(msg_id)
 
     def on_param_value(self, name: str, value: float) -> Optional[dict[str, float]]:
@@ -68,10 +68,9 @@ class Handshake:
     def tick(self, wall: float) -> list[Outgoing]:
         out: list[Outgoing] = []
         if self.timer.due("streams", wall, STREAM_RETRY_S):
-            interval = int(1e6 / self.stream_rate_hz)
-            for mid in self.stream_ids:
+            for mid, hz in self.streams.items():
                 if mid not in self.streams_ok:
-                    out.append(self._command(d.MAV_CMD_SET_MESSAGE_INTERVAL, mid, interval))
+                    out.append(self._command(d.MAV_CMD_SET_MESSAGE_INTERVAL, mid, int(1e6 / hz)))
             if not self.origin_known():
                 out.append(self._command(d.MAV_CMD_REQUEST_MESSAGE, d.MAVLINK_MSG_ID_HOME_POSITION))
                 out.append(self._command(d.MAV_CMD_REQUEST_MESSAGE, d.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN))

@@ -54,34 +54,70 @@ def quaternion_yaw(q) -> float:
 
 
 def message_time_s(msg) -> Optional[float]:
-    """Vehicle time (s since boot) a message carries, or None."""
+    """Vehicle time (s since boot) a message carries, or None.
+
+    `time_boot_ms`, or a 64-bit `time_usec` below ~30 years (above, it is UNIX epoch time). A
+    32-bit `time_usec` (SERVO_OUTPUT_RAW) wraps after 71.6 minutes and is not a clock.
+    """
     t_ms = getattr(msg, "time_boot_ms", None)
     if t_ms is not None:
         return t_ms / 1000.0
     t_us = getattr(msg, "time_usec", None)
-    if t_us is not None and 0 < t_us < _EPOCH_US:
+    if t_us is not None and 0 < t_us < _EPOCH_US and _is_64bit_time(msg):
         return t_us / 1e6
     return None
 
 
-class VehicleClock:
-    """The newest vehicle time seen on the autopilot's messages (never goes backwards)."""
+def _is_64bit_time(msg) -> bool:
+    names, types = getattr(msg, "fieldnames", ()), getattr(msg, "fieldtypes", ())
+    try:
+        return types[names.index("time_usec")] == "uint64_t"
+    except (ValueError, IndexError):
+        return True                       # not a generated message (a test double): trust it
 
-    def __init__(self):
+
+class VehicleClock:
+    """The newest vehicle time seen on the autopilot's messages.
+
+    Time moves forward with the messages. A time further than `max_forward_s` ahead, or more
+    than `back_s` behind, is believed only when `confirm` messages in a row agree on the new
+    timeline (within `agree_s` of each other): then a backward move counts as a restart of
+    the autopilot (`reboots`). One message with an absurd time stamp changes nothing.
+    """
+
+    def __init__(self, max_forward_s: float = 5.0, back_s: float = 1.0, confirm: int = 3,
+                 agree_s: float = 1.0):
         self.now: Optional[float] = None
         self.reboots = 0
+        self.jumps_refused = 0
+        self.max_forward_s, self.back_s, self.confirm, self.agree_s = max_forward_s, back_s, confirm, agree_s
+        self._candidate: Optional[tuple[float, int]] = None     # (newest time, messages)
 
     def observe(self, msg) -> Optional[float]:
         t = message_time_s(msg)
         if t is None:
             return self.now
-        if self.now is not None and t < self.now - 1.0:
-            self.reboots += 1                    # the autopilot restarted: follow its clock
-            self.now = t
-        elif self.now is None or t > self.now:
-            self.now = t
+        if self.now is None or self.now - self.back_s <= t <= self.now + self.max_forward_s:
+            if self.now is None or t > self.now:
+                self.now = t
+            self._candidate = None
+            return self.now
+        c = self._candidate
+        if c is not None and abs(t - c[0]) <= self.agree_s:
+            c = (max(t, c[0]), c[1] + 1)
+        else:
+            c = (t, 1)
+            self.jumps_refused += 1
+        self._candidate = c
+        if c[1] >= self.confirm:
+            if c[0] < self.now:
+                self.reboots += 1                # the autopilot restarted: follow its clock
+            self.now, self._candidate = c[0], None
         return self.now
 
+    def plausible(self, t: float, tolerance_s: float) -> bool:
+        """True when a message time `t` agrees with the clock (or there is no clock yet)."""
+        return self.now is None or abs(t - self.now) <= tolerance_s
 
 
 class PoseInput:

@@ -82,6 +82,9 @@ class SafetyConfig:
     mode: Optional[str] = None           # Rover mode to set on start (e.g. MANUAL), or None
     catch_radius_m: float = 0.1
     max_thrust_fraction: float = 1.0     # scale on the propeller limits the Pilot may use
+    max_speed_mps: Optional[float] = None  # fastest plausible pose stream (None: from the vessel)
+    max_pose_jump_m: float = 0.5         # pose noise allowed on top of that speed, per pose
+    max_lag_s: float = 0.25              # a pose older than this when its turn comes: thrust zero
 
 
 @dataclass(frozen=True)
@@ -246,7 +249,10 @@ def _safety(s: Section) -> SafetyConfig:
     out = SafetyConfig(s.number("pose_stale_s", d.pose_stale_s, positive=True),
                        s.number("watchdog_s", d.watchdog_s, positive=True), tuple(fence),
                        s.boolean("arm", d.arm), mode, s.number("catch_radius_m", d.catch_radius_m, positive=True),
-                       s.number("max_thrust_fraction", d.max_thrust_fraction, positive=True, maximum=1.0))
+                       s.number("max_thrust_fraction", d.max_thrust_fraction, positive=True, maximum=1.0),
+                       s.number("max_speed_mps", positive=True, maximum=100.0) if s.has("max_speed_mps") else None,
+                       s.number("max_pose_jump_m", d.max_pose_jump_m, positive=True, maximum=1000.0),
+                       s.number("max_lag_s", d.max_lag_s, positive=True, maximum=10.0))
     s.done()
     return out
 

@@ -91,6 +91,8 @@ class Profile:
         self.cfg, self.vessel = cfg, vessel
         self.ts, self.tc = target_system, target_component
         self.gcs_system_id = cfg.gcs_system_id
+        #: RC channels -> PWM of the last override sent (RC profiles), for the takeover check
+        self.sent_channels: dict[int, int] = {}
 
     @property
     def modes(self) -> tuple[str, ...]:
@@ -100,6 +102,15 @@ class Profile:
     @property
     def uses_rc_overrides(self) -> bool:
         return self.name in RC_OVERRIDE_PROFILES
+
+    #: the autopilot parameter that bounds how long the last command acts when nothing follows
+    #: (Rover's RC override timeout; the bundled SITL applies it to USV_EXACT_THRUST too)
+    command_timeout_param: Optional[str] = None
+
+    def configured_parameters(self) -> dict[str, float]:
+        """The mission's own values of `autopilot_parameters()` (used where the autopilot's
+        value is out of range)."""
+        return {}
 
     def autopilot_parameters(self) -> tuple[str, ...]:
         """Names of the autopilot parameters `calibrate` wants (none for most profiles)."""
@@ -126,6 +137,7 @@ SKID_PARAMS = ("RCMAP_ROLL", "RCMAP_THROTTLE", "MOT_THST_ASYM", "MOT_THST_EXPO",
 
 class SkidSteerProfile(Profile):
     name = "ardupilot_skid"
+    command_timeout_param = "RC_OVERRIDE_TIME"
 
     def __init__(self, *args, skid: Optional[SkidProfile] = None):
         super().__init__(*args)
@@ -142,19 +154,36 @@ class SkidSteerProfile(Profile):
             names += [f"RC{ch}_MIN", f"RC{ch}_TRIM", f"RC{ch}_MAX", f"RC{ch}_DZ"]
         return tuple(names)
 
+    def configured_parameters(self) -> dict[str, float]:
+        k = self.cfg.skid
+        out = {"RCMAP_ROLL": k.steering_channel, "RCMAP_THROTTLE": k.throttle_channel,
+               "MOT_THST_ASYM": k.thrust_asymmetry, "MOT_THST_EXPO": k.thrust_expo,
+               "MOT_THR_MIN": k.throttle_min_pct, "SYSID_MYGCS": self.cfg.gcs_system_id}
+        for ch in (k.steering_channel, k.throttle_channel):
+            out.update({f"RC{ch}_MIN": k.rc_min, f"RC{ch}_TRIM": k.rc_trim, f"RC{ch}_MAX": k.rc_max,
+                        f"RC{ch}_DZ": k.rc_dead_zone})
+        return {n: float(v) for n, v in out.items() if n in self.autopilot_parameters()}
+
     def calibrate(self, params: Mapping[str, float]) -> list[str]:
-        """Rover's channel map, mixer and RC calibration and GCS id, as the autopilot has them."""
+        """Rover's channel map, mixer and RC calibration and GCS id, as the autopilot has them
+        (each value already range-checked; see plausibility.AUTOPILOT_PARAM_RANGES)."""
         p, k = params, self.cfg.skid
         warnings = []
         st, th = int(p["RCMAP_ROLL"]), int(p["RCMAP_THROTTLE"])
-        if (st, th) != (k.steering_channel, k.throttle_channel):
+        if st == th:
+            warnings.append(f"autopilot maps steering and throttle both to {st}; keeping the mission's")
+            st, th = k.steering_channel, k.throttle_channel
+        elif (st, th) != (k.steering_channel, k.throttle_channel):
             warnings.append(f"autopilot maps steering/throttle to {st}/{th}")
         self.skid = dataclasses.replace(k, steering_channel=st, throttle_channel=th,
                                         thrust_asymmetry=max(p["MOT_THST_ASYM"], 1.0),
                                         thrust_expo=p["MOT_THST_EXPO"], throttle_min_pct=p["MOT_THR_MIN"])
         for ch in (k.steering_channel, k.throttle_channel):
-            self.calibration[ch] = (int(p[f"RC{ch}_MIN"]), int(p[f"RC{ch}_TRIM"]),
-                                    int(p[f"RC{ch}_MAX"]), int(p[f"RC{ch}_DZ"]))
+            cal = (int(p[f"RC{ch}_MIN"]), int(p[f"RC{ch}_TRIM"]), int(p[f"RC{ch}_MAX"]), int(p[f"RC{ch}_DZ"]))
+            if cal[0] < cal[1] < cal[2] and cal[1] - cal[0] > cal[3] and cal[2] - cal[1] > cal[3]:
+                self.calibration[ch] = cal
+            else:
+                warnings.append(f"RC{ch} calibration {cal} unusable; keeping the mission's")
         self.gcs_system_id = int(p["SYSID_MYGCS"])
         return warnings
 
@@ -172,7 +201,8 @@ class SkidSteerProfile(Profile):
                 k.throttle_channel: self._pwm(k.throttle_channel, throttle)}
 
     def command(self, cmd, status, time_boot_ms):
-        return [Outgoing(_override(self.ts, self.tc, self.channels(cmd)), self.gcs_system_id)]
+        self.sent_channels = self.channels(cmd)
+        return [Outgoing(_override(self.ts, self.tc, self.sent_channels), self.gcs_system_id)]
 
     def release(self):
         k = self.skid
@@ -184,15 +214,16 @@ class SkidSteerProfile(Profile):
 
 class PassthroughProfileOut(Profile):
     name = "ardupilot_passthrough"
+    command_timeout_param = "RC_OVERRIDE_TIME"
 
     def _pwm(self, c: float, p: PassthroughProfile) -> int:
         return rc_pwm(c, p.pwm_min, p.pwm_trim, p.pwm_max)
 
     def command(self, cmd, status, time_boot_ms):
         p = self.cfg.passthrough
-        return [Outgoing(_override(self.ts, self.tc, {p.port_channel: self._pwm(cmd.port_cmd, p),
-                                                       p.starboard_channel: self._pwm(cmd.starboard_cmd, p)}),
-                         self.gcs_system_id)]
+        self.sent_channels = {p.port_channel: self._pwm(cmd.port_cmd, p),
+                              p.starboard_channel: self._pwm(cmd.starboard_cmd, p)}
+        return [Outgoing(_override(self.ts, self.tc, self.sent_channels), self.gcs_system_id)]
 
     def release(self):
         p = self.cfg.passthrough
@@ -202,6 +233,7 @@ class PassthroughProfileOut(Profile):
 
 class ExactProfile(Profile):
     name = "sitl_exact"
+    command_timeout_param = "RC_OVERRIDE_TIME"
 
     def command(self, cmd, status, time_boot_ms):
         return [Outgoing(d.MAVLink_usv_exact_thrust_message(time_boot_ms * 1000, self.ts, self.tc, 0,

@@ -2,7 +2,8 @@
 
 Sans I/O: `feed(msg, t)` routes an input message (obstacle reports, the target) to its reader;
 `obstacles(t)` is what the Pilot sees at vehicle time t. Readers raise `BadMessage` for fields
-they cannot use; the caller drops and counts such messages.
+they cannot use, the plausibility checks for values that cannot be true (an obstacle 1e38 m
+away or wide, a time stamp far from the vehicle clock); the caller drops and counts them.
 """
 
 from __future__ import annotations
@@ -11,18 +12,20 @@ from typing import Optional
 
 from ..core.types import EllipseObstacle
 from ..mavlink import dialect as d
-from ..mavlink.messages import ellipse_from_message
-from .inputs import TargetInput, message_time_s
+from ..mavlink.messages import BadMessage, ellipse_from_message
+from .inputs import TargetInput, VehicleClock, message_time_s
 from .mission import Mission, Origin
 from .obstacle_sources import (ais_has_turn_rate, ais_has_velocity, ellipse_from_ais,
                                ellipses_from_obstacle_distance)
+from .plausibility import check_obstacle, check_target, check_time
 from .records import DecisionLog
 from .tracks import ObstacleTracks
 
 
 class Picture:
-    def __init__(self, mission: Mission, records: DecisionLog, camera=None):
+    def __init__(self, mission: Mission, records: DecisionLog, camera=None, clock: Optional[VehicleClock] = None):
         self.m, self.records, self.camera = mission, records, camera
+        self.clock = clock
         inp = mission.inputs
         self.target = TargetInput(inp.target, inp.target_system, inp.target_motion)
         self.tracks = self._new_tracks()
@@ -48,9 +51,11 @@ class Picture:
         return True
 
     # --- reports ---------------------------------------------------------------------------
-    def feed(self, msg, t: Optional[float], estimate: Optional[tuple[float, float, float]]) -> None:
+    def feed(self, msg, t: Optional[float], estimate: Optional[tuple[float, float, float]],
+             from_autopilot: bool = True) -> None:
         """An obstacle or target message at vehicle time t; `estimate` is the latest estimated
-        (north, east, yaw), which places range-sensor returns."""
+        (north, east, yaw), which places range-sensor returns. A target report from another
+        system than the autopilot carries that system's clock: it is stamped on arrival."""
         kind = msg.get_type()
         sources = self.m.inputs.obstacles
         if kind == "USV_ELLIPSE_OBSTACLE" and "ellipse" in sources:
@@ -58,19 +63,41 @@ class Picture:
                 self.tracks.remove("ellipse", msg.id)
             else:
                 ob = ellipse_from_message(msg)
+                check_obstacle(ob)
                 has_vel = bool(msg.flags & (d.USV_ELLIPSE_FLAGS_VELOCITY_VALID | d.USV_ELLIPSE_FLAGS_STATIC))
-                self.tracks.update("ellipse", msg.id, ob, message_or(t, msg), has_vel)
+                self.tracks.update("ellipse", msg.id, ob, self._stamp(t, msg, "USV_ELLIPSE_OBSTACLE"), has_vel)
         elif kind == "AIS_VESSEL" and "ais" in sources and self.origin is not None:
             mmsi, ob = ellipse_from_ais(msg, self.origin.lat_deg, self.origin.lon_deg)
+            check_obstacle(ob)
             self.tracks.update("ais", mmsi, ob, t if t is not None else 0.0, ais_has_velocity(msg),
                                ais_has_turn_rate(msg))
         elif kind == "OBSTACLE_DISTANCE" and "obstacle_distance" in sources:
             if estimate is not None:                 # placed with the latest estimated pose
                 n, e, yaw = estimate
-                self.tracks.update_unkeyed("range", ellipses_from_obstacle_distance(msg, n, e, yaw),
-                                           message_or(t, msg))
+                found = ellipses_from_obstacle_distance(msg, n, e, yaw)
+                for ob in found:
+                    check_obstacle(ob)
+                self.tracks.update_unkeyed("range", found, self._stamp(t, msg, "OBSTACLE_DISTANCE"))
         else:
-            self.target.feed(msg)
+            before = (self.target.state, self.target.t)
+            if self.target.feed(msg):
+                try:
+                    check_target(self.target.state)
+                    if not from_autopilot and self._now() is not None:
+                        self.target.t = self._now()
+                    check_time(self.target.t, self._now(), "target")
+                except BadMessage:
+                    self.target.state, self.target.t = before
+                    raise
+
+    def _now(self) -> Optional[float]:
+        return None if self.clock is None else self.clock.now
+
+    def _stamp(self, t: Optional[float], msg, what: str) -> float:
+        """The report's own time (checked against the vehicle clock), else the clock's."""
+        stamp = message_or(t, msg)
+        check_time(stamp, self._now(), what)
+        return stamp
 
     def obstacles(self, t: float) -> list[EllipseObstacle]:
         """The obstacles at vehicle time t: tracks (merged when touching, if configured), the

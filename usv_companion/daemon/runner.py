@@ -58,6 +58,17 @@ class Runner:
         """Datagrams from other addresses than the vehicle's, dropped unparsed."""
         return self._foreign_closed + (self.link.counters["screened_out"] if self.link else 0)
 
+    def dropped(self) -> dict[str, int]:
+        """Everything received and not acted on, by kind: foreign datagrams, messages from
+        other addresses before the lock, and the companion's own drops (malformed,
+        implausible, refused steps, stale backlog, ...)."""
+        out = dict(self.companion.dropped())
+        if self.foreign:
+            out["foreign_datagrams"] = self.foreign
+        if self.peer is not None:
+            out.update({f"peer_{k}": v for k, v in self.peer.counters.items() if v})
+        return out
+
     def open(self):
         link = self.mission.link
         try:
@@ -67,7 +78,8 @@ class Runner:
                                      udp="udpin", follow_sender=False)
         except (tp.LinkError, tp.SigningKeyError) as exc:
             raise LinkSetupError(f"cannot open {self.device}: {exc}") from exc
-        self.peer = PeerLock(link.target_system, isinstance(self.link.transport, tp.UdpIn))
+        self.peer = PeerLock(link.target_system, link.target_component, isinstance(self.link.transport, tp.UdpIn),
+                             relock_after_s=self.mission.safety.watchdog_s)
         if self.camera is not None and self.camera.thread is None:
             self.camera.start()
         log.info("link open on %s (system %d, component %d)", self.device, link.system_id, link.component_id)
@@ -136,21 +148,34 @@ class Runner:
             select.select(fds, [], [], timeout)
 
     def _pump(self):
+        """Everything that has arrived, handed over at once: the companion acts on the newest
+        pose (a backlog after a stall is not replayed) and sees how long it waited."""
         self._wait(self.tick_s)
         peer = self.peer
-        for r in self.link.receive(peer.screen):
+        wall = time.monotonic()
+        batch = []
+        relocks = peer.relocks
+        for r in self.link.receive(lambda addr: peer.screen(addr, wall)):
             msg = r.msg
             self.received += 1
-            if not peer.accept(msg, r.addr):
+            if not peer.accept(msg, r.addr, wall):
                 continue
-            if peer.peer is not None and self.link.transport.peer != peer.peer:
-                self.link.transport.peer = peer.peer
             if self.tlog is not None and msg.get_type() != "BAD_DATA":
                 self.tlog.packet(self._stamp_us(), msg.get_msgbuf())
-            out = self.companion.on_message(msg, time.monotonic())
-            self.send(out)
-            if self.latencies_ns is not None and out and self.companion.last_pose_msg is msg:
-                self.latencies_ns.append(int((time.monotonic() - r.rx_time) * 1e9))
+            batch.append((msg, r.rx_time))
+        if peer.peer is not None and getattr(self.link.transport, "peer", None) != peer.peer:
+            self.link.transport.peer = peer.peer
+            if peer.relocks != relocks:
+                log.warning("the vehicle speaks from %s now: re-locked", peer.peer)
+                self.companion.on_relocked()
+        if not batch:
+            return
+        pose_before = self.companion.last_pose_msg
+        out = self.companion.on_messages(batch, time.monotonic())
+        self.send(out)
+        if self.latencies_ns is not None and out and self.companion.last_pose_msg is not pose_before:
+            rx = next(r for m, r in reversed(batch) if m is self.companion.last_pose_msg)
+            self.latencies_ns.append(int((time.monotonic() - rx) * 1e9))
 
     def _reconnect(self):
         """Reopen the link: at once, then every `link.reconnect_s` until it opens or we stop."""
