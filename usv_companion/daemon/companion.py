@@ -297,6 +297,7 @@ class Companion:
             if self.gate.implausible:
                 out += self._failsafe("pose implausible") + self._stop()
             return out + self._check_stale()
+        self.pose_in.used(t)
         if verdict.reanchored:
             self.log.add("event", t=t, event="pose_reanchored", north=pose.north, east=pose.east)
             self.control.resume()

@@ -121,7 +121,8 @@ class VehicleClock:
 
 
 class PoseInput:
-    """Assembles (t, Pose) from the configured source; `feed` returns a new pose or None."""
+    """Assembles (t, Pose) from the configured source; `feed` returns a pose newer than the
+    last one `used`, or None."""
 
     def __init__(self, source: str, max_attitude_age_s: float = 0.2):
         self.source = source
@@ -166,8 +167,11 @@ class PoseInput:
     def _new(self, t: float, pose: Pose):
         if self.last_t is not None and t <= self.last_t:
             return None                          # a repeat or out-of-order pose
-        self.last_t = t
         return t, pose
+
+    def used(self, t: float) -> None:
+        """The pose of time t was used: later ones must be newer (a rejected one sets nothing)."""
+        self.last_t = t
 
 
 class TargetInput:
