@@ -138,3 +138,99 @@ class SitlProcess:
         m = self.wait(pose_type, lambda m: stamp(m) > last, timeout)
         self._last_pose_ms = stamp(m)
         return m
+
+
+class UdpRelay:
+    """A UDP relay between a vehicle (the SITL, sending to `port`) and a daemon listening on
+    `daemon_port`: everything is forwarded both ways, so the daemon sees the relay's socket as
+    the vehicle's address. Tests use it to act *from the vehicle's own address*:
+
+    - `mutate(data) -> list[bytes]` replaces each vehicle-to-daemon datagram by the datagrams
+      returned (none: lost; the original plus mutants: injected);
+    - `inject(data)` sends an extra datagram to the daemon now.
+
+    Runs in a thread until `stop()`; `counters` says what it did.
+    """
+
+    def __init__(self, daemon_port: int, mutate: Optional[Callable[[bytes], list]] = None):
+        import select
+        import socket as sk
+        self._select = select.select
+        self.daemon = ("127.0.0.1", daemon_port)
+        self.from_vehicle = sk.socket(sk.AF_INET, sk.SOCK_DGRAM)
+        self.from_vehicle.bind(("127.0.0.1", 0))
+        self.port = self.from_vehicle.getsockname()[1]
+        self.to_daemon = sk.socket(sk.AF_INET, sk.SOCK_DGRAM)
+        self.to_daemon.bind(("127.0.0.1", 0))
+        self.mutate = mutate
+        self.vehicle_addr = None
+        self.counters = {"to_daemon": 0, "to_vehicle": 0, "injected": 0}
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="udp-relay", daemon=True)
+        self._thread.start()
+
+    def inject(self, data: bytes) -> None:
+        with self._lock:
+            self._send_daemon(data)
+            self.counters["injected"] += 1
+
+    def _send_daemon(self, data: bytes):
+        try:
+            self.to_daemon.sendto(data, self.daemon)
+            self.counters["to_daemon"] += 1
+        except OSError:
+            pass                                     # the daemon is not listening (yet / any more)
+
+    def _run(self):
+        socks = [self.from_vehicle, self.to_daemon]
+        while not self._stop.is_set():
+            ready, _, _ = self._select(socks, [], [], 0.1)
+            for s in ready:
+                try:
+                    data, addr = s.recvfrom(65535)
+                except OSError:
+                    continue
+                with self._lock:
+                    if s is self.from_vehicle:
+                        self.vehicle_addr = addr
+                        for out in (self.mutate(data) if self.mutate else [data]):
+                            self._send_daemon(out)
+                    elif self.vehicle_addr is not None:
+                        try:
+                            self.from_vehicle.sendto(data, self.vehicle_addr)
+                            self.counters["to_vehicle"] += 1
+                        except OSError:
+                            pass
+
+    def stop(self):
+        self._stop.set()
+        self._thread.join(5)
+        self.from_vehicle.close()
+        self.to_daemon.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.stop()
+
+
+def read_tlog(path) -> list:
+    """(time_us, message) of every packet of a .tlog (8-byte big-endian stamp, then a frame)."""
+    from usv_companion.mavlink.transport import FRAME_V1_OVERHEAD, FRAME_V2_OVERHEAD, MavlinkLink, Transport
+    data = Path(path).read_bytes()
+    link = MavlinkLink(Transport(), 0, 0)
+    out, i = [], 0
+    while i + 10 <= len(data):
+        stamp = int.from_bytes(data[i:i + 8], "big")
+        i += 8
+        if data[i] == 0xFD:
+            n = FRAME_V2_OVERHEAD + data[i + 1] + (13 if data[i + 2] & 1 else 0)
+        elif data[i] == 0xFE:
+            n = FRAME_V1_OVERHEAD + data[i + 1]
+        else:
+            break
+        out += [(stamp, m) for m in link.parse(data[i:i + n])]
+        i += n
+    return out

@@ -181,7 +181,21 @@ def test_skid_parameters_are_read_from_the_autopilot():
     assert (back.msg.chan1_raw, back.msg.chan3_raw) == (1500, 1500 - 30 - round(0.25 * (1470 - 1100)))
 
 
-def test_stop_zeroes_then_releases(comp):
-    comp.on_message(odometry(0.01, 0.0, 0.0, 1.0), 0.0)
-    out = comp.on_stop(1.0)
-    assert all(m.flags & d.USV_THRUST_FLAGS_STOP for m in thrust(out)) and "STATUSTEXT" in kinds(out)
+@pytest.mark.parametrize("profile", ["sitl_exact", "ardupilot_skid"])
+def test_stop_zeroes_then_releases(profile):
+    sc = load_scenario(SCENARIOS / "paper_sim_case2.yaml")
+    c = Companion(mission_for(sc, "udpin:127.0.0.1:1", profile=profile))
+    for msg in (heartbeat(), home(), follow(0.0, 11.0, 10.0)):
+        c.on_message(msg, 0.0)
+    for i in range(1, 30):
+        c.on_message(odometry(0.01 * i, 0.0, 0.0, 1.0), 0.0)
+    out = c.on_stop(1.0)
+    assert "STATUSTEXT" in kinds(out)
+    if profile == "sitl_exact":
+        stops = thrust(out)
+        assert stops and all(m.flags & d.USV_THRUST_FLAGS_STOP for m in stops)
+        return
+    rc = [(o.source_system, o.msg.chan1_raw, o.msg.chan3_raw) for o in out if o.msg.get_type() == "RC_CHANNELS_OVERRIDE"]
+    assert rc[0] == (255, 1500, 1500)                   # neutral first (zero thrust) ...
+    assert rc[-1] == (255, 0, 0)                        # ... then released to the radio
+    assert kinds(out).index("RC_CHANNELS_OVERRIDE") < len(out) - 1

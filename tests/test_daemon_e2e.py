@@ -74,7 +74,8 @@ def test_a_pose_cut_stops_the_propellers_within_half_a_second(tmp_path):
     assert res["caught"] and not res["collided"]
 
 
-def test_garbage_datagrams_change_nothing(tmp_path):
+def test_datagrams_from_other_addresses_are_dropped_unparsed(tmp_path):
+    """The peer filter (the parser's side: test_daemon_wire.py, from the vehicle's address)."""
     port = free_udp_port()
     stop = threading.Event()
     rng = np.random.default_rng(3)
@@ -200,6 +201,11 @@ def test_run_command_flies_and_stops_on_sigterm(tmp_path):
     try:
         # under way: armed, in MANUAL and moving (setup takes a few wall seconds)
         assert wait_for(lambda: truth_doc().get("path_length_m", 0.0) > 0.3, 60.0)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as stranger:   # item 8: counted at exit
+            for i in range(50):
+                stranger.sendto(b"\xfd\x09junk" + bytes([i]), ("127.0.0.1", port))
+        sprayed_at = truth_doc().get("sim_time_s", 0.0)     # lockstep: time moves on the daemon's commands,
+        assert wait_for(lambda: truth_doc().get("sim_time_s", 0.0) > sprayed_at + 1.0, 30.0)  # so it read on
         daemon.send_signal(signal.SIGTERM)
         code = daemon.wait(20.0)
         err = daemon.stderr.read()
@@ -219,6 +225,16 @@ def test_run_command_flies_and_stops_on_sigterm(tmp_path):
     after = [r for r in rows if r[cols.index("t")] > last_command_t + 0.1]
     assert after and all(r[cols.index("port_n")] == 0.0 and r[cols.index("starboard_n")] == 0.0 for r in after), err
     assert (tmp_path / "mission.tlog").stat().st_size > 10000
+    # the daemon's own last word (its tlog): zero thrust (neutral), then the overrides released
+    from sitl.testing import read_tlog
+    sent = [(m.chan1_raw, m.chan3_raw) for _, m in read_tlog(tmp_path / "mission.tlog")
+            if m.get_type() == "RC_CHANNELS_OVERRIDE" and m.get_srcSystem() == 255]
+    assert sent[-1] == (0, 0) and sent[-2] == (1500, 1500), sent[-5:]
+    assert any(ch != (1500, 1500) for ch in sent[:-3])                  # it did drive before
+    # item 8: the exit line counts what was dropped, foreign datagrams included
+    import re
+    line = [ln for ln in err.splitlines() if "dropped:" in ln][-1]
+    assert int(re.search(r"dropped: (\d+)", line).group(1)) >= 50 and "foreign_datagrams 50" in line, line
 
 
 def test_signed_link(tmp_path, monkeypatch):

@@ -60,6 +60,10 @@ class AutopilotState:
             self.armed, self.mode = armed, mode
         return ch
 
+    def forget_state(self) -> None:
+        """Arming and mode unknown again (a new peer speaks for the vehicle)."""
+        self.armed, self.mode = False, None
+
     def silent(self, wall: float, limit_s: float) -> bool:
         """True when the autopilot, once heard, has said nothing for more than `limit_s`."""
         return self.last_rx_wall is not None and wall - self.last_rx_wall > limit_s

@@ -236,9 +236,13 @@ class Companion:
         return out
 
     def on_relocked(self) -> None:
-        """The link now hears the vehicle at a new address: ask it for everything again."""
+        """The link now hears the vehicle at a new address (it restarted, or whoever held the
+        lock before was not it): forget what the old address said of arming and mode, start
+        the engagement afresh (an operator's hold stays) and ask for everything again."""
         self.log.add("event", t=self.clock.now, event="relocked")
+        self.autopilot.forget_state()
         self.handshake.restart()
+        self.engagement.restart(self._now)
 
     def on_camera(self, obs, wall: float) -> list[Outgoing]:
         """A new camera Observation: target and pose as configured; a pose steps the Pilot.

@@ -60,6 +60,8 @@ NEW_STREAM_SLACK_TICKS = 60 * SIGNING_TICKS_PER_S
 SIGNATURE_BLOCK_LEN = 13        # link id (1), timestamp (6), signature (6)
 V2_MARKER, V1_MARKER = 0xFD, 0xFE
 IFLAG_SIGNED = 0x01
+#: frame bytes besides the payload: header and CRC (MAVLink 2: plus 13 when signed)
+FRAME_V2_OVERHEAD, FRAME_V1_OVERHEAD = 12, 8
 
 
 class LinkError(ValueError):
