@@ -287,3 +287,64 @@ def test_item1_obstacles_and_targets_that_cannot_be_are_refused():
     assert moving(out[-1]) and all(o.id != 9 for o in c.obstacles(0.1))
     assert c.counters["dropped_USV_ELLIPSE_OBSTACLE"] == 1
     assert c.last_status.distance_to_target_m == pytest.approx(math.hypot(11.0, 10.0), abs=0.1)
+
+
+# --- under load -------------------------------------------------------------------------------------
+def test_under_load_only_the_newest_pose_is_stepped():
+    c = ready(make())
+    fly(c, 0.01, 0.1)
+    steps = c.steps
+    batch = [(odometry(0.1 + 0.01 * i, 0.0, 0.0, 0.8), 10.0 - 0.1 + 0.003 * i) for i in range(30)]
+    out = c.on_messages(batch, 10.0)
+    assert c.steps == steps + 1 and c.counters["stale_backlog"] == 29 and len(thrust(out)) == 1
+    assert c.last_status.t == pytest.approx(0.39)
+
+
+def test_a_pose_that_waited_too_long_stops_the_propellers_until_fresh_ones_come():
+    c = ready(make())
+    fly(c, 0.01, 0.1)
+    late = c.on_messages([(odometry(0.1, 0.0, 0.0, 0.8), 9.5)], 10.0)          # waited 0.5 s
+    assert c.failsafe == "lagging" and thrust(late)[0].flags & d.USV_THRUST_FLAGS_STOP
+    assert any("lagging" in s for s in texts(late)) and c.lag.max_s == pytest.approx(0.5)
+    fresh = c.on_messages([(odometry(0.11, 0.0, 0.0, 0.8), 10.0)], 10.0)
+    assert c.failsafe is None and moving(fresh)
+
+
+def test_falling_behind_slows_the_boat_down_and_catching_up_speeds_it_up():
+    c = ready(make())
+    f_max = c.m.pilot.vessel.max_forward_n
+    slow = fly(c, 0.01, 3.0, dt=0.06)                    # every 6 design periods
+    assert c.control.thrust_scale == 0.5 and any("thrust 50 %" in s for o in slow for s in texts(o))
+    late = [m for o in slow[-20:] for m in thrust(o)]
+    assert max(max(abs(m.port_n), abs(m.starboard_n)) for m in late) <= 0.5 * f_max + 1e-9
+    fly(c, 3.0, 5.0, dt=0.01)
+    assert c.control.thrust_scale == 1.0
+
+
+def test_a_thrust_limit_limits_the_rc_commands_too():
+    c = ready(make("ardupilot_passthrough", max_thrust_fraction=0.5))
+    out = fly(c, 0.01, 2.0)
+    pwm = [v for o in out for m in (x.msg for x in o) if m.get_type() == "RC_CHANNELS_OVERRIDE"
+           for v in (m.chan1_raw, m.chan3_raw)]
+    assert max(abs(v - 1500) for v in pwm) <= 250 + 1 and max(abs(v - 1500) for v in pwm) > 200
+
+
+def test_a_long_gap_or_a_refused_step_restarts_the_estimate():
+    from collections import Counter
+
+    from usv_companion.core.types import Pose, TargetState
+    from usv_companion.daemon.control import ControlStep
+    m = make().m
+    counters = Counter()
+    cs = ControlStep(m, counters, max_speed_mps=4.0, max_yaw_rate=6.3)
+    for i in range(1, 50):
+        assert cs.step(0.01 * i, Pose(0.001 * i, 0, 0.8), TargetState(11, 10), []).command is not None
+    res = cs.step(2.0, Pose(0.05, 0, 0.8), TargetState(11, 10), [])         # 1.5 s later
+    assert counters["estimate_restarted_after_gap"] == 1 and res.command is not None
+    assert math.hypot(*res.status.estimate[3:5]) < 0.1                      # started afresh
+    real = cs.pilot.step
+    cs.pilot.step = lambda *a: (_ for _ in ()).throw(ArithmeticError("overflow"))
+    assert cs.step(2.01, Pose(0.05, 0, 0.8), TargetState(11, 10), []).command is None
+    cs.pilot.step = real
+    assert cs.step(2.02, Pose(0.05, 0, 0.8), TargetState(11, 10), []).command is not None
+    assert counters["pilot_refused"] == 1

@@ -67,8 +67,8 @@ ORIGIN_MOVE_M = 1.0
 
 #: counters of input the daemon did not act on (the exit line sums them)
 DROP_COUNTERS = ("bad_data", "bad_signature", "stale_backlog", "late_pose", "pilot_refused",
-                 "non_finite_command", "param_out_of_range", "origin_refused", "camera_no_pose",
-                 "report_error")
+                 "non_finite_command", "estimate_ran_away", "param_out_of_range", "origin_refused",
+                 "camera_no_pose", "report_error")
 DROP_PREFIXES = ("dropped_", "pose_rejected_")
 
 
@@ -97,7 +97,7 @@ class Companion:
         self.engagement = Engagement(self.profile.modes, safety.mode, safety.arm, link.target_system,
                                      link.target_component, link.system_id, link.component_id,
                                      self.log, self.counters)
-        self.control = ControlStep(mission, self.counters)
+        self.control = ControlStep(mission, self.counters, self.gate.max_speed, self.gate.max_yaw_rate)
         self.reporter = Reporter(self.log, safety.catch_radius_m, mission.pilot.planner.inflation_m,
                                  mission.logs.step_every, mission.logs.named_values_hz)
         self.lag = LagMeter()
@@ -330,6 +330,13 @@ class Companion:
         target = self.picture.target.at(t)
         obstacles = self.picture.obstacles(t)
         res = self.control.step(t, pose, target, obstacles)
+        scale = self.control.adapt()
+        if scale is not None:
+            hz = 1.0 / self.control.interval_s
+            self.log.add("event", t=t, event="thrust_scale", scale=scale, control_hz=hz)
+            log.warning("control at %.0f Hz: thrust limited to %.0f %%", hz, 100 * scale)
+            out.append(Outgoing(statustext(d.MAV_SEVERITY_WARNING if scale < 1 else d.MAV_SEVERITY_NOTICE,
+                                           f"USV: control {hz:.0f} Hz: thrust {100 * scale:.0f} %")))
         if res.command is None:
             return out + self._stop()
         self.last_cmd, self.last_status = res.command, res.status

@@ -2,7 +2,20 @@
 
 Sans I/O. `outside_geofence(pose)` says whether to hold; `step(t, pose, target, obstacles)`
 returns a `StepResult`: a command to send, or the reason there is none (the Pilot refused its
-input, a non-finite result).
+input, a non-finite result, an estimate that has run away).
+
+The Pilot's estimator predicts from one pose to the next with the vessel model; over a long
+gap (the daemon fell behind and acts on the newest pose only) that prediction is not to be
+trusted (its midpoint step is unstable beyond ~0.3 s at this vessel's damping), so a gap
+longer than `MAX_STEP_GAP_S` restarts the estimate from the new pose, and so does any refused
+step: the next one starts afresh instead of every later one being refused.
+
+Falling behind, the daemon also slows down: when the Pilot steps less often than every
+`SLOW_DOWN_AFTER` design periods (an average over about a second of vehicle time), the
+propeller limits shrink in proportion, down to `MIN_THRUST_SCALE` of the mission's; a slower
+boat overshoots less between late commands. `thrust_scale` says where it stands. The
+normalised propeller commands always come from the vessel's real thruster curve, so a lower
+limit means less thrust on every profile.
 The Pilot's vessel has its propeller limits scaled by `safety.max_thrust_fraction`.
 """
 
@@ -10,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 from collections import Counter
 from dataclasses import dataclass
 from typing import Optional
@@ -24,6 +38,18 @@ log = logging.getLogger(__name__)
 
 #: above this many obstacles the Pilot gets an ObstacleSet (spatial index) instead of a list
 OBSTACLE_SET_ABOVE = 16
+#: vehicle time (s) between two Pilot steps beyond which the estimate restarts
+MAX_STEP_GAP_S = 0.2
+#: an estimated speed this many times the plausible one means the estimate ran away
+RUNAWAY_FACTOR = 3.0
+#: slowing down when behind: full thrust up to this many design periods between steps ...
+SLOW_DOWN_AFTER = 2.0
+#: ... and never below this share of the mission's thrust, in steps of THRUST_SCALE_STEP
+#: (each change is announced)
+MIN_THRUST_SCALE = 0.5
+THRUST_SCALE_STEP = 0.1
+#: weight of one step's interval in the running average
+INTERVAL_AVERAGING = 0.05
 
 
 def point_in_polygon(n: float, e: float, poly) -> bool:
@@ -34,9 +60,10 @@ def point_in_polygon(n: float, e: float, poly) -> bool:
     return inside
 
 
-def vessel_limited(mission: Mission) -> PilotConfig:
-    """The Pilot's configuration with propeller limits scaled by safety.max_thrust_fraction."""
-    frac = mission.safety.max_thrust_fraction
+def vessel_limited(mission: Mission, scale: float = 1.0) -> PilotConfig:
+    """The Pilot's configuration with propeller limits scaled by safety.max_thrust_fraction
+    (times `scale`)."""
+    frac = mission.safety.max_thrust_fraction * scale
     pilot = mission.pilot
     if frac >= 1.0:
         return pilot
@@ -53,28 +80,67 @@ class StepResult:
 
 
 class ControlStep:
-    def __init__(self, mission: Mission, counters: Counter):
+    def __init__(self, mission: Mission, counters: Counter, max_speed_mps: float = math.inf,
+                 max_yaw_rate: float = math.inf, design_period_s: Optional[float] = None):
+        self.mission = mission
         self.pilot = Pilot(vessel_limited(mission))
+        self.curve = mission.pilot.vessel.thrusters          # the real propellers
         self.geofence = list(mission.safety.geofence)
         self.counters = counters
+        self.max_speed, self.max_yaw_rate = max_speed_mps, max_yaw_rate
+        self.design_period_s = design_period_s or 1.0 / mission.link.stream_rate_hz
+        self.last_t: Optional[float] = None
+        self.interval_s = self.design_period_s
+        self.thrust_scale = 1.0
 
     def resume(self) -> None:
         """After a gap (failsafe, restart): the estimate restarts from the next pose."""
         self.pilot.resume()
+        self.last_t = None
 
     def outside_geofence(self, pose: Pose) -> bool:
         return bool(self.geofence) and not point_in_polygon(pose.north, pose.east, self.geofence)
 
     def step(self, t: float, pose: Pose, target, obstacles) -> StepResult:
         """One Pilot step (the caller has checked the geofence)."""
+        if self.last_t is not None:
+            gap = t - self.last_t
+            if gap > MAX_STEP_GAP_S:
+                self.counters["estimate_restarted_after_gap"] += 1
+                self.pilot.resume()
+            self.interval_s += INTERVAL_AVERAGING * (min(gap, MAX_STEP_GAP_S) - self.interval_s)
+        self.last_t = t
         try:
             cmd, status = self.pilot.step(t, pose, target,
                                           ObstacleSet(obstacles) if len(obstacles) > OBSTACLE_SET_ABOVE else obstacles)
         except (ValueError, ArithmeticError) as exc:   # the Pilot's documented refusals
             self.counters["pilot_refused"] += 1
-            log.warning("pilot refused a step at t=%.3f: %s", t, exc)
+            log.warning("pilot refused a step at t=%.3f: %s; its estimate restarts", t, exc)
+            self.resume()
             return StepResult(None, refused=f"pilot refused: {exc}")
         if not cmd.is_finite():                        # belt and braces: never command non-finite
             self.counters["non_finite_command"] += 1
+            self.resume()
             return StepResult(None, refused="non-finite command")
-        return StepResult(cmd, status)
+        vx, vy, w = status.estimate[3:6]
+        if math.hypot(vx, vy) > RUNAWAY_FACTOR * self.max_speed or abs(w) > RUNAWAY_FACTOR * self.max_yaw_rate:
+            self.counters["estimate_ran_away"] += 1
+            log.warning("estimate ran away at t=%.3f (v = %.3g m/s, r = %.3g rad/s): restarting it",
+                        t, math.hypot(vx, vy), w)
+            self.resume()
+            return StepResult(None, refused="estimate ran away")
+        c = self.curve                                  # commands of the real thruster curve
+        return StepResult(ThrustCommand(cmd.port_n, cmd.starboard_n, c.command(cmd.port_n),
+                                        c.command(cmd.starboard_n)), status)
+
+    def adapt(self) -> Optional[float]:
+        """Slow down (or back up) to the control rate achieved; the new scale if it changed."""
+        behind = self.interval_s / (SLOW_DOWN_AFTER * self.design_period_s)
+        want = min(1.0, max(MIN_THRUST_SCALE, 1.0 / behind)) if behind > 0 else 1.0
+        want = round(round(want / THRUST_SCALE_STEP) * THRUST_SCALE_STEP, 2)   # a few levels only
+        if want == self.thrust_scale:
+            return None
+        self.thrust_scale = want
+        self.pilot.config = vessel_limited(self.mission, self.thrust_scale)
+        self.counters["thrust_scale_changes"] += 1
+        return self.thrust_scale

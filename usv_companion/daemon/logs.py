@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import json
 import logging
-import queue
 import struct
 import threading
+from collections import deque
 from pathlib import Path
 from typing import Optional
 
@@ -22,39 +22,50 @@ log = logging.getLogger(__name__)
 class BackgroundWriter:
     """Append-only file written by a daemon thread; `write` never blocks the caller.
 
-    If the disk falls behind, the oldest pending writes are dropped and counted rather than
-    stalling the control loop.
+    `write` appends to a deque (no lock, no wake-up: a wake-up per packet would hand the GIL to
+    the writer thread at every packet, which costs the control loop more than the write); the
+    thread empties it every `flush_s`. If the disk falls behind and more than `max_pending`
+    writes wait, the newest are dropped and counted rather than stalling the control loop.
     """
 
-    def __init__(self, path: Path, max_pending: int = 100000):
+    def __init__(self, path: Path, max_pending: int = 100000, flush_s: float = 0.05):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._q: queue.Queue = queue.Queue(max_pending)
+        self._q: deque = deque()
+        self.max_pending, self.flush_s = max_pending, flush_s
         self.dropped = 0
+        self._stop = threading.Event()
         self._fh = open(self.path, "wb")
         self._thread = threading.Thread(target=self._run, name=f"writer-{self.path.name}", daemon=True)
         self._thread.start()
 
     def write(self, data: bytes):
-        try:
-            self._q.put_nowait(data)
-        except queue.Full:
+        if len(self._q) >= self.max_pending:
             self.dropped += 1
+            return
+        self._q.append(data)
 
-    def _run(self):
-        while True:
-            item = self._q.get()
-            if item is None:
-                break
+    def _drain(self):
+        q = self._q
+        chunks = []
+        while q:
+            chunks.append(q.popleft())
+        if chunks:
             try:
-                self._fh.write(item)
+                self._fh.write(b"".join(chunks))
             except OSError as exc:            # a full disk must not take the boat down
-                self.dropped += 1
+                self.dropped += len(chunks)
                 log.error("log write failed (%s): %s", self.path, exc)
 
+    def _run(self):
+        while not self._stop.wait(self.flush_s):
+            self._drain()
+        self._drain()
+
     def close(self):
-        self._q.put(None)
+        self._stop.set()
         self._thread.join(timeout=5.0)
+        self._drain()
         self._fh.close()
 
 

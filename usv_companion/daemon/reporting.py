@@ -74,4 +74,13 @@ def named_values(t: float, status: Status, cmd: ThrustCommand) -> list[Outgoing]
               ("usv_s1", status.s1), ("usv_s2", status.s2),
               ("usv_obst", -1.0 if status.obstacle_id is None else float(status.obstacle_id)),
               ("usv_fport", cmd.port_n), ("usv_fstbd", cmd.starboard_n))
-    return [Outgoing(d.MAVLink_named_value_float_message(ms, name.encode(), float(v))) for name, v in values]
+    return [Outgoing(d.MAVLink_named_value_float_message(ms, name.encode(), _float32(v))) for name, v in values]
+
+
+FLOAT32_MAX = 3.4028234663852886e38
+
+
+def _float32(v: float) -> float:
+    """A value a float32 field can carry (beyond its range: the largest float32 of that sign)."""
+    v = float(v)
+    return v if not math.isfinite(v) or abs(v) <= FLOAT32_MAX else math.copysign(FLOAT32_MAX, v)
