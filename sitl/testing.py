@@ -11,6 +11,8 @@ when the context exits (SIGTERM first, so it writes its truth file).
 from __future__ import annotations
 
 import json
+import math
+import struct
 import os
 import signal
 import subprocess
@@ -234,3 +236,106 @@ def read_tlog(path) -> list:
         out += [(stamp, m) for m in link.parse(data[i:i + n])]
         i += n
     return out
+
+
+#: values a fuzzed numeric field takes: non-finite, huge, the edges of the integer types
+FUZZ_FLOATS = (math.nan, math.inf, -math.inf, 1e38, -1e38, 3.4e38, 1e15, -1.0, 0.0, 1e-45)
+FUZZ_INTS = {"uint8_t": (0, 255, 128), "int8_t": (-128, 127, 0), "uint16_t": (0, 0xFFFF, 0x8000),
+             "int16_t": (-32768, 32767, 0), "uint32_t": (0, 0xFFFFFFFF, 1 << 31),
+             "int32_t": (-(1 << 31), (1 << 31) - 1, 0), "uint64_t": (0, (1 << 64) - 1, 10 ** 15, 2 * 10 ** 15),
+             "int64_t": (-(1 << 63), (1 << 63) - 1, 0)}
+
+
+class WireFuzzer:
+    """Seeded mutations of the frames a vehicle sends, for `UdpRelay(mutate=...)` or direct use.
+
+    `__call__(datagram)` returns what to deliver instead: the datagram itself, then with
+    probability `rate` one mutant of it or of an earlier one. Mutants: a field set to an
+    extreme (NaN, +-inf, 1e38, the ends of its integer type) and re-packed with a valid CRC,
+    bit flips in the valid frame, a truncated frame, a replay of an earlier frame, junk bytes.
+    `counters` counts each kind; `mutants` all of them.
+    """
+
+    KINDS = ("field", "field", "field", "bitflip", "truncate", "replay", "junk")
+
+    def __init__(self, seed: int, rate: float = 0.3, keep: int = 200):
+        import random
+        self.rng = random.Random(seed)
+        self.rate = rate
+        self.history: list[bytes] = []
+        self.keep = keep
+        self.counters: dict[str, int] = {k: 0 for k in set(self.KINDS)}
+        self.mutants = 0
+        self._parser = d.MAVLink(None)
+        self._parser.robust_parsing = True
+
+    def __call__(self, data: bytes) -> list:
+        out = [data]
+        if self.rng.random() < self.rate:
+            m = self.mutate(data)
+            if m is not None:
+                out.append(m)
+        if len(self.history) < self.keep:
+            self.history.append(data)
+        elif self.rng.random() < 0.05:
+            self.history[self.rng.randrange(self.keep)] = data
+        return out
+
+    def mutate(self, data: bytes) -> Optional[bytes]:
+        kind = self.rng.choice(self.KINDS)
+        rng = self.rng
+        if kind == "field":
+            m = self.field_mutant(data)
+            if m is None:
+                kind, m = "bitflip", None
+            else:
+                self._count(kind)
+                return m
+        if kind == "bitflip":
+            b = bytearray(data)
+            for _ in range(rng.randint(1, 3)):
+                b[rng.randrange(len(b))] ^= 1 << rng.randrange(8)
+            m = bytes(b)
+        elif kind == "truncate":
+            m = data[:rng.randrange(1, len(data))] if len(data) > 1 else b"\xfd"
+        elif kind == "replay":
+            m = rng.choice(self.history) if self.history else data
+        else:
+            m = bytes(rng.randrange(256) for _ in range(rng.randint(1, 280)))
+            if rng.random() < 0.5:
+                m = b"\xfd" + m
+        self._count(kind)
+        return m
+
+    def _count(self, kind: str):
+        self.counters[kind] += 1
+        self.mutants += 1
+
+    def field_mutant(self, data: bytes) -> Optional[bytes]:
+        """The frame with one numeric field (or array element) at an extreme, re-packed."""
+        msgs = self._parser.parse_buffer(data) or []
+        if self._parser.buf_len():
+            self._parser = d.MAVLink(None)
+            self._parser.robust_parsing = True
+        msgs = [m for m in msgs if m.get_type() not in ("BAD_DATA",) and not m.get_type().startswith("UNKNOWN")]
+        if not msgs:
+            return None
+        msg = msgs[0]
+        cls = type(msg)
+        fields = [(n, t) for n, t in zip(cls.fieldnames, cls.fieldtypes) if t != "char"]
+        if not fields:
+            return None
+        name, ftype = self.rng.choice(fields)
+        value = getattr(msg, name)
+        pick = self.rng.choice(FUZZ_FLOATS) if ftype in ("float", "double") else self.rng.choice(FUZZ_INTS[ftype])
+        if isinstance(value, list):
+            value = list(value)
+            value[self.rng.randrange(len(value))] = pick
+        else:
+            value = pick
+        setattr(msg, name, value)
+        packer = d.MAVLink(None, srcSystem=msg.get_srcSystem(), srcComponent=msg.get_srcComponent())
+        try:
+            return msg.pack(packer)
+        except (struct.error, OverflowError, ValueError, TypeError):
+            return None                          # that value cannot be put on the wire at all
