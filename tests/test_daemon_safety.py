@@ -317,8 +317,9 @@ def test_falling_behind_slows_the_boat_down_and_catching_up_speeds_it_up():
     assert c.control.thrust_scale == 0.5 and any("thrust 50 %" in s for o in slow for s in texts(o))
     late = [m for o in slow[-20:] for m in thrust(o)]
     assert max(max(abs(m.port_n), abs(m.starboard_n)) for m in late) <= 0.5 * f_max + 1e-9
-    fly(c, 3.0, 5.0, dt=0.01)
+    fast = fly(c, 3.0, 7.0, dt=0.01)
     assert c.control.thrust_scale == 1.0
+    assert sum("thrust" in s for o in slow + fast for s in texts(o)) <= 8    # a few levels, no flapping
 
 
 def test_a_thrust_limit_limits_the_rc_commands_too():

@@ -50,6 +50,8 @@ MIN_THRUST_SCALE = 0.5
 THRUST_SCALE_STEP = 0.1
 #: weight of one step's interval in the running average
 INTERVAL_AVERAGING = 0.05
+#: vehicle time the control rate must stay better before the thrust limit goes back up
+SPEED_UP_AFTER_S = 2.0
 
 
 def point_in_polygon(n: float, e: float, poly) -> bool:
@@ -92,6 +94,7 @@ class ControlStep:
         self.last_t: Optional[float] = None
         self.interval_s = self.design_period_s
         self.thrust_scale = 1.0
+        self._faster_since: Optional[float] = None
 
     def resume(self) -> None:
         """After a gap (failsafe, restart): the estimate restarts from the next pose."""
@@ -134,10 +137,23 @@ class ControlStep:
                                         c.command(cmd.starboard_n)), status)
 
     def adapt(self) -> Optional[float]:
-        """Slow down (or back up) to the control rate achieved; the new scale if it changed."""
+        """Slow down (or back up) to the control rate achieved; the new scale if it changed.
+
+        Down at once, up only after `SPEED_UP_AFTER_S` of vehicle time of better rates, and
+        neither for less than three quarters of a step (no flapping between levels)."""
         behind = self.interval_s / (SLOW_DOWN_AFTER * self.design_period_s)
-        want = min(1.0, max(MIN_THRUST_SCALE, 1.0 / behind)) if behind > 0 else 1.0
-        want = round(round(want / THRUST_SCALE_STEP) * THRUST_SCALE_STEP, 2)   # a few levels only
+        raw = min(1.0, max(MIN_THRUST_SCALE, 1.0 / behind)) if behind > 0 else 1.0
+        band = 0.75 * THRUST_SCALE_STEP
+        if raw > self.thrust_scale + band or (raw == 1.0 and self.thrust_scale < 1.0):
+            if self._faster_since is None:
+                self._faster_since = self.last_t
+            if self.last_t is None or self.last_t - self._faster_since < SPEED_UP_AFTER_S:
+                return None
+        elif raw >= self.thrust_scale - band:
+            self._faster_since = None
+            return None
+        self._faster_since = None
+        want = round(round(raw / THRUST_SCALE_STEP) * THRUST_SCALE_STEP, 2)   # a few levels only
         if want == self.thrust_scale:
             return None
         self.thrust_scale = want
