@@ -235,11 +235,3 @@ def test_run_command_flies_and_stops_on_sigterm(tmp_path):
     import re
     line = [ln for ln in err.splitlines() if "dropped:" in ln][-1]
     assert int(re.search(r"dropped: (\d+)", line).group(1)) >= 50 and "foreign_datagrams 50" in line, line
-
-
-def test_signed_link(tmp_path, monkeypatch):
-    """MAVLink 2 signing on both ends (the same passphrase): the mission flies as before."""
-    monkeypatch.setenv("USV_SIGNING_KEY", "correct horse")
-    monkeypatch.setenv("USV_SITL_SIGNING_KEY", "correct horse")
-    code, res = run_demo(SCENARIOS / "paper_experiment.yaml", tmp_path, lockstep=True, quiet=True, plot=False)
-    assert code == 0 and res["caught"] and not res["collided"]

@@ -137,3 +137,12 @@ def test_malformed_input_is_dropped_and_counted(mission):
     assert c.on_message(wire(bad), 0.0) == []
     assert c.counters["dropped_PARAM_VALUE"] == 1
     assert ThrustCommand.zero().is_finite()
+
+
+def test_a_mission_with_an_origin_starts():
+    """config/missions/ardupilot_boat.yaml (origin: ...) crashed at start before (issue 11)."""
+    from conftest import ROOT
+    from usv_companion.daemon.mission import load_mission
+    c = Companion(load_mission(ROOT / "config" / "missions" / "ardupilot_boat.yaml"))
+    assert c.picture.origin is not None
+    assert any(r["type"] == "event" and r["event"] == "origin" for r in c.records)

@@ -7,7 +7,6 @@ import socket
 import time
 
 import numpy as np
-import pytest
 
 from conftest import SCENARIOS
 from sitl.testing import UdpRelay

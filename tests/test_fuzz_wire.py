@@ -16,6 +16,7 @@ import pytest
 from conftest import SCENARIOS
 from sitl.testing import UdpRelay, WireFuzzer
 from usv_companion.config import load_scenario
+from usv_companion.core.types import EllipseObstacle
 from usv_companion.daemon import demo
 from usv_companion.daemon.companion import Companion
 from usv_companion.daemon.demo import mission_for, run_demo
@@ -23,7 +24,6 @@ from usv_companion.daemon.plausibility import MAX_RANGE_M
 from usv_companion.mavlink import dialect as d
 from usv_companion.mavlink.messages import ais_vessel, ellipse_obstacle, local_to_global
 from usv_companion.mavlink.transport import MavlinkLink, Transport
-from usv_companion.core.types import EllipseObstacle
 
 HOME = (-35.363261, 149.165230)
 SKID = {"RCMAP_ROLL": 1, "RCMAP_THROTTLE": 3, "MOT_THST_ASYM": 1.0, "MOT_THST_EXPO": 0.0, "MOT_THR_MIN": 0,
