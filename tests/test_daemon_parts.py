@@ -146,3 +146,20 @@ def test_a_mission_with_an_origin_starts():
     c = Companion(load_mission(ROOT / "config" / "missions" / "ardupilot_boat.yaml"))
     assert c.picture.origin is not None
     assert any(r["type"] == "event" and r["event"] == "origin" for r in c.records)
+
+
+def test_peer_lock_takes_a_vehicle_heartbeat_only_and_relocks_after_silence():
+    from usv_companion.daemon.peer import PeerLock
+    vehicle, stranger, gcs = ("127.0.0.1", 5000), ("127.0.0.1", 6000), ("127.0.0.1", 7000)
+    gcs_hb = wire(d.MAVLink_heartbeat_message(d.MAV_TYPE_GCS, d.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3), src=1)
+    lock = PeerLock(1, 1, listening=True, relock_after_s=1.0)
+    assert lock.screen(gcs, 0.0) and not lock.accept(gcs_hb, gcs, 0.0)          # a GCS as system 1: no
+    assert not lock.accept(odometry(0.1, 0, 0, 0), vehicle, 0.0)                 # no heartbeat yet
+    assert lock.accept(heartbeat(), stranger, 0.0) and lock.peer == stranger     # first come ...
+    assert not lock.screen(vehicle, 0.5)                                         # ... the others unparsed
+    assert lock.screen(vehicle, 1.5)                                             # the peer fell silent
+    assert not lock.accept(odometry(0.2, 0, 0, 0), vehicle, 1.5)
+    assert lock.accept(heartbeat(), vehicle, 1.6) and lock.peer == vehicle and lock.relocks == 1
+    assert lock.accept(odometry(0.3, 0, 0, 0), vehicle, 2.0)
+    assert not lock.screen(stranger, 2.5) and not lock.accept(heartbeat(), stranger, 2.5)
+    assert PeerLock(1, 1, listening=False).accept(gcs_hb, None, 0.0)             # TCP, serial: one peer
