@@ -254,14 +254,24 @@ class WireFuzzer:
     extreme (NaN, +-inf, 1e38, the ends of its integer type) and re-packed with a valid CRC,
     bit flips in the valid frame, a truncated frame, a replay of an earlier frame, junk bytes.
     `counters` counts each kind; `mutants` all of them.
+
+    A well-formed HEARTBEAT that says "disarmed" or another mode, or RC_CHANNELS that show
+    other sticks, is an operator's action, not malformed input, and the daemon obeys it (it
+    releases the vehicle). With `operator_actions=False` the fuzzer forges none: it leaves
+    those fields alone and replays no heartbeat, so every run can still be flown.
     """
+
+    #: fields whose well-formed values are an operator's decision (see above)
+    OPERATOR_FIELDS = {"HEARTBEAT": ("base_mode", "custom_mode"),
+                       "RC_CHANNELS": tuple(f"chan{i}_raw" for i in range(1, 19))}
 
     KINDS = ("field", "field", "field", "bitflip", "truncate", "replay", "junk")
 
-    def __init__(self, seed: int, rate: float = 0.3, keep: int = 200):
+    def __init__(self, seed: int, rate: float = 0.3, keep: int = 200, operator_actions: bool = True):
         import random
         self.rng = random.Random(seed)
         self.rate = rate
+        self.operator_actions = operator_actions
         self.history: list[bytes] = []
         self.keep = keep
         self.counters: dict[str, int] = {k: 0 for k in set(self.KINDS)}
@@ -275,11 +285,19 @@ class WireFuzzer:
             m = self.mutate(data)
             if m is not None:
                 out.append(m)
+        if not self.operator_actions and self._msg_id(data) in (d.MAVLINK_MSG_ID_HEARTBEAT, d.MAVLINK_MSG_ID_RC_CHANNELS):
+            return out                           # never replayed
         if len(self.history) < self.keep:
             self.history.append(data)
         elif self.rng.random() < 0.05:
             self.history[self.rng.randrange(self.keep)] = data
         return out
+
+    @staticmethod
+    def _msg_id(data: bytes) -> int:
+        if len(data) >= 10 and data[0] == 0xFD:
+            return data[7] | data[8] << 8 | data[9] << 16
+        return data[5] if len(data) >= 6 and data[0] == 0xFE else -1
 
     def mutate(self, data: bytes) -> Optional[bytes]:
         kind = self.rng.choice(self.KINDS)
@@ -322,7 +340,8 @@ class WireFuzzer:
             return None
         msg = msgs[0]
         cls = type(msg)
-        fields = [(n, t) for n, t in zip(cls.fieldnames, cls.fieldtypes) if t != "char"]
+        spared = () if self.operator_actions else self.OPERATOR_FIELDS.get(msg.get_type(), ())
+        fields = [(n, t) for n, t in zip(cls.fieldnames, cls.fieldtypes) if t != "char" and n not in spared]
         if not fields:
             return None
         name, ftype = self.rng.choice(fields)

@@ -207,6 +207,7 @@ class Companion:
             self._set_origin(Origin(lat, lon), "GPS_GLOBAL_ORIGIN")
         elif kind == "COMMAND_ACK":
             self.counters[f"ack_{msg.command}_{msg.result}"] += 1
+            out += self.engagement.on_ack(msg)
         elif kind == "RC_CHANNELS":
             out += self._apply(self.engagement.on_rc_channels(msg, wall, self.clock.now))
         else:

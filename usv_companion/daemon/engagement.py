@@ -220,6 +220,15 @@ class Engagement:
                 self.records.add("event", event="hold_was_restart", reason=self.held_reason)
             self.state, self.held_reason = State.STARTING, None
 
+    def on_ack(self, msg) -> list[Outgoing]:
+        """The autopilot accepted our mode change or arming: ask for its heartbeat now, so
+        that the next step (or engagement) need not wait for the next one."""
+        if self.state != State.STARTING or msg.result != d.MAV_RESULT_ACCEPTED or \
+                msg.command not in (d.MAV_CMD_DO_SET_MODE, d.MAV_CMD_COMPONENT_ARM_DISARM):
+            return []
+        self.timer.reset()
+        return [Outgoing(command_long(self.ts, self.tc, d.MAV_CMD_REQUEST_MESSAGE, d.MAVLINK_MSG_ID_HEARTBEAT))]
+
     # --- mode and arming at start ----------------------------------------------------------
     def tick(self, wall: float, ap: AutopilotState, handshake_pending: bool) -> list[Outgoing]:
         """Only while starting, and only what the mission asks for."""
