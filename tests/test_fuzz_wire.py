@@ -116,7 +116,9 @@ def test_state_machine_under_fuzzing(profile, caplog):
 
 
 def test_a_fuzzed_flight_still_catches_with_no_collision(tmp_path, monkeypatch, caplog):
-    fuzz = WireFuzzer(seed=2, rate=0.3)
+    """Every kind of mutant but forged operator actions (a well-formed "disarmed" heartbeat is
+    obeyed: the state-machine test above has those)."""
+    fuzz = WireFuzzer(seed=2, rate=0.3, operator_actions=False)
     real = demo.start_sitl
     relays = []
 

@@ -42,7 +42,7 @@ from ..mavlink import dialect as d
 from ..mavlink.messages import BadMessage, global_to_local, local_to_global, param_name, statustext
 from ..mavlink.modes import mode_name
 from .autopilot import AutopilotState
-from .control import ControlStep
+from .control import MIN_THRUST_SCALE, ControlStep
 from .engagement import Engagement, Update
 from .handshake import Handshake
 from .inputs import PoseInput, pose_message_ids
@@ -59,6 +59,7 @@ log = logging.getLogger(__name__)
 HEARTBEAT_S = 1.0
 SILENT_STOP_S = 0.1            # while the link is silent, zero thrust this often
 RC_CHANNELS_HZ = 5.0           # the autopilot's RC inputs, for the takeover check
+THRUST_SCALE_TEXT_S = 10.0     # a lower thrust limit is said at most this often (wall s)
 #: the command timeout the daemon sets where it owns the overrides (Rover's RC_OVERRIDE_TIME)
 COMMAND_TIMEOUT_S = 0.5
 #: an origin from GPS_GLOBAL_ORIGIN may correct one from HOME_POSITION; beyond this it may
@@ -335,9 +336,10 @@ class Companion:
         if scale is not None:
             hz = 1.0 / self.control.interval_s
             self.log.add("event", t=t, event="thrust_scale", scale=scale, control_hz=hz)
-            log.warning("control at %.0f Hz: thrust limited to %.0f %%", hz, 100 * scale)
-            out.append(Outgoing(statustext(d.MAV_SEVERITY_WARNING if scale < 1 else d.MAV_SEVERITY_NOTICE,
-                                           f"USV: control {hz:.0f} Hz: thrust {100 * scale:.0f} %")))
+            log.info("control at %.0f Hz: thrust limited to %.0f %%", hz, 100 * scale)
+            if self.timer.due("thrust_scale_text", self._now, THRUST_SCALE_TEXT_S) or scale in (1.0, MIN_THRUST_SCALE):
+                out.append(Outgoing(statustext(d.MAV_SEVERITY_WARNING if scale < 1 else d.MAV_SEVERITY_NOTICE,
+                                               f"USV: control {hz:.0f} Hz: thrust {100 * scale:.0f} %")))
         if res.command is None:
             return out + self._stop()
         self.last_cmd, self.last_status = res.command, res.status
