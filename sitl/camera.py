@@ -33,7 +33,7 @@ import numpy as np
 
 from usv_companion.config import ConfigError, Section
 from usv_companion.core.types import EllipseObstacle, Pose, TargetState
-from usv_companion.scenario import Scenario, TargetMotion, obstacles_at
+from usv_companion.scenario import Scenario, TargetMotion
 
 log = logging.getLogger(__name__)
 
@@ -314,7 +314,7 @@ class OverheadRenderer:
             raise ValueError("render() needs a scenario; use render_scene() without one")
         target = sc.target.state(t) if self.settings.draw_target else None
         heading = target_heading(sc.target, t)
-        return self.render_scene(pose, obstacles_at(sc.obstacles, t), target, heading, t, frame_index)
+        return self.render_scene(pose, sc.obstacles_at(t), target, heading, t, frame_index)
 
     def render_scene(self, pose: Optional[Pose], obstacles: Sequence[EllipseObstacle],
                      target: Optional[TargetState] = None, target_heading_rad: float = 0.0,

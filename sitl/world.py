@@ -9,7 +9,7 @@ import math
 import numpy as np
 
 from usv_companion.core.types import EllipseObstacle, TargetState
-from usv_companion.scenario import Scenario, obstacles_at
+from usv_companion.scenario import Scenario
 from usv_companion.simulation.plant import plant_for
 
 from .config import SitlConfig
@@ -45,7 +45,7 @@ class World:
         return self.t_us * 1e-6
 
     def obstacles(self) -> list[EllipseObstacle]:
-        return obstacles_at(self.scenario.obstacles, self.t)
+        return self.scenario.obstacles_at(self.t)
 
     def target(self) -> TargetState:
         return self.scenario.target.state(self.t)
@@ -79,4 +79,4 @@ class World:
     def _observe(self, clearance: bool = True):
         tg = self.target()
         self.truth.observe(self.t_us, self.plant.state, self.plant.port_n, self.plant.starboard_n,
-                           self.scenario.obstacles, (tg.north, tg.east), clearance)
+                           self.obstacles(), (tg.north, tg.east), clearance)

@@ -42,6 +42,9 @@ def _parser() -> argparse.ArgumentParser:
                                                                 "ardupilot_passthrough", "guided_velocity"))
     dm.add_argument("--out", default="usv-demo", help="folder for tlog, decisions, truth and plot")
 
+    from .campaign.cli import add_parser as add_campaign
+    add_campaign(sub)
+
     pl = sub.add_parser("plot", help="draw a run from its decision log")
     pl.add_argument("log", help="the .jsonl decision log of a run")
     pl.add_argument("--truth", help="SITL truth JSON of the same run (true path)")
@@ -62,6 +65,9 @@ def main(argv=None) -> int:
             return _demo(args)
         if args.command == "plot":
             return _plot(args)
+        if args.command == "campaign":
+            from .campaign.cli import main as campaign_main
+            return campaign_main(args)
     except ConfigError as exc:
         print(f"usv-companion: bad input: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

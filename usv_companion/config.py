@@ -217,7 +217,8 @@ def load_scenario(path) -> Scenario:
     start.done()
 
     target = target_motion_from(sec.section("target", required=True))
-    obstacles = obstacles_from(sec)
+    course_rates: list[float] = []
+    obstacles = obstacles_from(sec, course_rates)
 
     pilot = pilot_from(sec, vessel)
 
@@ -232,7 +233,8 @@ def load_scenario(path) -> Scenario:
         raise ConfigError(str(path), "obstacles", f"obstacle ids must be unique, got {ids}")
     return Scenario(name=name, source=str(path), pilot=pilot, start_north=sn, start_east=se,
                     start_yaw=syaw, target=target, obstacles=tuple(obstacles), simulation=sim,
-                    truth=truth, description=description, sitl=sitl_raw)
+                    truth=truth, description=description, sitl=sitl_raw,
+                    course_rates=tuple(course_rates) if any(course_rates) else ())
 
 
 def vessel_ref(sec: Section, path: Path) -> Vessel:
@@ -292,8 +294,9 @@ def target_motion_from(t: Section) -> TargetMotion:
     return TargetMotion(n, e, hold, vn, ve, waypoints, speed)
 
 
-def obstacles_from(sec: Section) -> list[EllipseObstacle]:
-    """The `obstacles:` list of a section."""
+def obstacles_from(sec: Section, course_rates: Optional[list] = None) -> list[EllipseObstacle]:
+    """The `obstacles:` list of a section; each item's `course_rate` (how fast its velocity
+    turns, for a vessel on a circular path) is appended to `course_rates` when given."""
     out = []
     for i, item in enumerate(sec.items("obstacles")):
         o = Section(item, sec.file, f"obstacles[{i}]")
@@ -306,6 +309,11 @@ def obstacles_from(sec: Section) -> list[EllipseObstacle]:
         ob = EllipseObstacle(oid, o.number("north_m"), o.number("east_m"), a, b,
                              o.angle("orientation", 0.0), vn, ve,
                              _rate(o, "turn_rate"))
+        course_rate = _rate(o, "course_rate")
+        if course_rate != 0.0 and course_rates is None:
+            raise ConfigError(sec.file, o._key("course_rate_deg_s"), "is not supported here (scenarios only)")
+        if course_rates is not None:
+            course_rates.append(course_rate)
         o.done()
         out.append(ob)
     return out

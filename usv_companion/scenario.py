@@ -47,9 +47,25 @@ class TargetMotion:
         return TargetState(n, e, 0.0, 0.0)
 
 
-def obstacles_at(initial: tuple[EllipseObstacle, ...], t: float) -> list[EllipseObstacle]:
-    """Each obstacle advanced from t = 0 at its constant velocity and turn rate."""
-    return [ob.at(t) for ob in initial]
+def obstacles_at(initial: tuple[EllipseObstacle, ...], t: float,
+                 course_rates: tuple[float, ...] = ()) -> list[EllipseObstacle]:
+    """Each obstacle advanced from t = 0: constant velocity and turn rate, or, where
+    `course_rates[i]` is not zero, along a circular arc whose velocity turns at that rate
+    (rad/s, clockwise on a north-up map), a vessel turning at constant speed."""
+    if not course_rates:
+        return [ob.at(t) for ob in initial]
+    return [ob.at(t) if w == 0.0 else _on_arc(ob, w, t) for ob, w in zip(initial, course_rates)]
+
+
+def _on_arc(ob: EllipseObstacle, rate: float, t: float) -> EllipseObstacle:
+    """The obstacle after t seconds on an arc: v(t) = R(rate t) v0, p(t) = p0 + int v."""
+    c, s = math.cos(rate * t), math.sin(rate * t)
+    vn, ve = ob.vn, ob.ve
+    dn = (vn * s + ve * (c - 1.0)) / rate
+    de = (vn * (1.0 - c) + ve * s) / rate
+    return EllipseObstacle(ob.id, ob.north + dn, ob.east + de, ob.a, ob.b,
+                           ob.orientation + ob.turn_rate * t, vn * c - ve * s, vn * s + ve * c,
+                           ob.turn_rate)
 
 
 @dataclass(frozen=True)
@@ -89,3 +105,8 @@ class Scenario:
     truth: PlantTruth
     description: str = ""
     sitl: dict = field(default_factory=dict)   # the raw `sitl:` section, validated by sitl.config
+    course_rates: tuple[float, ...] = ()       # per obstacle: rate its velocity turns (rad/s)
+
+    def obstacles_at(self, t: float) -> list[EllipseObstacle]:
+        """The scenario's obstacles at time t (see `obstacles_at`)."""
+        return obstacles_at(self.obstacles, t, self.course_rates)

@@ -23,20 +23,13 @@ from pathlib import Path
 from typing import Optional
 
 from ..config import load_scenario
+from ..paths import data_dir
 from ..scenario import Scenario
 from .mission import InputConfig, LinkConfig, LogConfig, Mission, OutputConfig, SafetyConfig
 from .runner import Runner
 
 
 HULL_MARGIN_M = 0.03
-
-
-def data_dir() -> Path:
-    """The shipped `config/` folder: beside the sources, or installed under share/."""
-    here = Path(__file__).resolve().parents[2] / "config"
-    if (here / "scenarios").is_dir():
-        return here
-    return Path(sys.prefix) / "share" / "usv-companion" / "config"
 
 
 def default_scenario() -> Path:

@@ -14,11 +14,11 @@ from typing import Optional
 import numpy as np
 
 from .plant import plant_for
-from .truth import hull_hits_ellipse
+from .truth import hull_clearance, hull_hits_ellipse
 from ..core.geometry import level, signed_distance
 from ..core.pilot import Pilot
 from ..core.types import Pose
-from ..scenario import Scenario, obstacles_at
+from ..scenario import Scenario
 
 LOG_COLUMNS = ("t", "north", "east", "yaw", "vx", "vy", "omega", "est_vx", "est_vy", "est_omega",
                "target_north", "target_east", "mode", "obstacle_id", "desired_vn", "desired_ve",
@@ -32,55 +32,90 @@ class SimulationResult:
     snapshots: list = field(default_factory=list)    # (t, obstacles) at each switch
 
 
-def simulate(scenario: Scenario, keep_log: bool = True, seed: Optional[int] = None) -> SimulationResult:
-    sim = scenario.simulation
-    rng = np.random.default_rng(sim.seed if seed is None else seed)
-    plant = plant_for(scenario)
-    pilot = Pilot(scenario.pilot)
-    vessel = scenario.pilot.vessel
-    per_control = int(round(sim.control_period_s / sim.dt_s))
-    n_steps = int(round(sim.duration_s / sim.dt_s))
-    min_clear = {ob.id: math.inf for ob in scenario.obstacles}
-    collided_with: set[int] = set()
-    trajectories: list[dict] = []
-    result = SimulationResult(metrics={})
-    caught_t = None
-    peak = 0.0
-    sat_steps = control_steps = 0
-    path = 0.0
-    cmd = None
-    nonfinite = False
-    prev_pos = plant.pose[:2]
-    hull_reach = math.hypot(vessel.length_m, vessel.beam_m) / 2.0 if sim.collision_model == "hull" else 0.0
-    wall0 = time.perf_counter()
-    t = 0.0
-    for i in range(n_steps + 1):
-        t = i * sim.dt_s
-        n, e, yaw = plant.pose
-        obstacles = obstacles_at(scenario.obstacles, t)
-        target = scenario.target.state(t)
+class Judge:
+    """Ground truth of one run against the real (uninflated) ellipses: the minimum clearance of
+    the vessel centre per obstacle, the minimum hull clearance (hull model), and collisions by
+    the scenario's model: the centre inside an ellipse ("point") or the hull rectangle meeting it
+    ("hull", the exact test of `truth.hull_hits_ellipse`)."""
+
+    def __init__(self, scenario: Scenario):
+        vessel = scenario.pilot.vessel
+        self.model = scenario.simulation.collision_model
+        self.length, self.beam = vessel.length_m, vessel.beam_m
+        self.reach = math.hypot(self.length, self.beam) / 2.0 if self.model == "hull" else 0.0
+        self.min_clear = {ob.id: math.inf for ob in scenario.obstacles}
+        self.min_hull_clear = math.inf
+        self.collided_with: set[int] = set()
+
+    def observe(self, obstacles, n: float, e: float, yaw: float):
         for ob in obstacles:
             # outside the ellipse E at normalised radius rho, the distance is at least
             # (rho - 1) b, because E + ball(delta) lies inside (1 + delta/b) E
             ell = level(ob, n, e)
             lower = ob.b * (math.sqrt(ell + 1.0) - 1.0) if ell > 0.0 else -math.inf
-            if lower >= min_clear[ob.id] and lower > hull_reach:
+            if lower >= self.min_clear[ob.id] and lower - self.reach >= min(self.min_hull_clear, 0.0):
                 continue
             d = signed_distance(ob, n, e)
-            if d < min_clear[ob.id]:
-                min_clear[ob.id] = d
-            if sim.collision_model == "point":
+            if d < self.min_clear[ob.id]:
+                self.min_clear[ob.id] = d
+            if self.model == "point":
                 if d < 0.0:
-                    collided_with.add(ob.id)
-            elif d < hull_reach and hull_hits_ellipse(ob, n, e, yaw, vessel.length_m, vessel.beam_m):
-                collided_with.add(ob.id)
-        dist = math.hypot(target.north - n, target.east - e)
-        if caught_t is None and dist < sim.catch_radius_m:
-            caught_t = t
-        if caught_t is not None and sim.stop_when_caught_s is not None and t - caught_t >= sim.stop_when_caught_s:
-            break
+                    self.collided_with.add(ob.id)
+            elif d - self.reach < self.min_hull_clear:
+                hit = d < self.reach and hull_hits_ellipse(ob, n, e, yaw, self.length, self.beam)
+                if hit:
+                    self.collided_with.add(ob.id)
+                clear = hull_clearance(ob, n, e, yaw, self.length, self.beam)
+                self.min_hull_clear = min(self.min_hull_clear, min(clear, 0.0) if hit else clear)
+
+    def clearance(self) -> Optional[float]:
+        """The run's clearance figure: the hull's (hull model) or the centre's (point model)."""
+        if self.model == "hull":
+            return None if math.isinf(self.min_hull_clear) else self.min_hull_clear
+        return min((v for v in self.min_clear.values()), default=None)
+
+
+def simulate(scenario: Scenario, keep_log: bool = True, seed: Optional[int] = None,
+             track_period_s: Optional[float] = None) -> SimulationResult:
+    """Run a scenario offline. `track_period_s` adds the decimated true path
+    (t, north, east, yaw) to the metrics as `track`."""
+    sim = scenario.simulation
+    rng = np.random.default_rng(sim.seed if seed is None else seed)
+    plant = plant_for(scenario)
+    pilot = Pilot(scenario.pilot)
+    per_control = int(round(sim.control_period_s / sim.dt_s))
+    n_steps = int(round(sim.duration_s / sim.dt_s))
+    per_track = max(int(round(track_period_s / sim.dt_s)), 1) if track_period_s else 0
+    judge = Judge(scenario)
+    trajectories: list[dict] = []
+    track: list[list[float]] = []
+    result = SimulationResult(metrics={})
+    caught_t = None
+    path_at_catch = None
+    peak = peak_speed = peak_desired = 0.0
+    sat_steps = control_steps = guard_steps = 0
+    path = 0.0
+    cmd = None
+    nonfinite = False
+    prev_pos = plant.pose[:2]
+    wall0 = time.perf_counter()
+    t = 0.0
+    dist = math.inf
+    for i in range(n_steps + 1):
+        t = i * sim.dt_s
+        n, e, yaw = plant.pose
+        obstacles = scenario.obstacles_at(t)
+        target = scenario.target.state(t)
+        judge.observe(obstacles, n, e, yaw)
         path += math.hypot(n - prev_pos[0], e - prev_pos[1])
         prev_pos = (n, e)
+        if per_track and i % per_track == 0:
+            track.append([round(t, 3), round(n, 4), round(e, 4), round(yaw, 4)])
+        dist = math.hypot(target.north - n, target.east - e)
+        if caught_t is None and dist < sim.catch_radius_m:
+            caught_t, path_at_catch = t, path
+        if caught_t is not None and sim.stop_when_caught_s is not None and t - caught_t >= sim.stop_when_caught_s:
+            break
         if i == n_steps:
             break
         if i % per_control == 0:
@@ -90,7 +125,9 @@ def simulate(scenario: Scenario, keep_log: bool = True, seed: Optional[int] = No
             cmd, status = pilot.step(t, pose, target, obstacles)
             control_steps += 1
             sat_steps += status.saturated
+            guard_steps += status.mode == "guard"
             peak = max(peak, abs(cmd.port_n), abs(cmd.starboard_n))
+            peak_desired = max(peak_desired, math.hypot(status.desired_vn, status.desired_ve))
             if not cmd.is_finite():
                 nonfinite = True
             if status.switched:
@@ -110,19 +147,25 @@ def simulate(scenario: Scenario, keep_log: bool = True, seed: Optional[int] = No
         if not all(math.isfinite(v) for v in plant.state):
             nonfinite = True
             break
+        peak_speed = max(peak_speed, math.hypot(*plant.ground_velocity()))
     wall = time.perf_counter() - wall0
     result.metrics = {
         "scenario": scenario.name,
         "caught": caught_t is not None,
         "catch_time_s": None if caught_t is None else round(caught_t, 6),
         "trajectories": trajectories,
-        "min_clearance_m": {str(k): (None if math.isinf(v) else v) for k, v in min_clear.items()},
-        "collided": bool(collided_with),
-        "collided_with": sorted(collided_with),
+        "min_clearance_m": {str(k): (None if math.isinf(v) else v) for k, v in judge.min_clear.items()},
+        "clearance_m": judge.clearance(),
+        "collided": bool(judge.collided_with),
+        "collided_with": sorted(judge.collided_with),
         "collision_model": sim.collision_model,
         "peak_force_n": peak,
+        "peak_speed_mps": peak_speed,
+        "peak_desired_speed_mps": peak_desired,
         "saturation_fraction": sat_steps / control_steps if control_steps else 0.0,
+        "guard_fraction": guard_steps / control_steps if control_steps else 0.0,
         "path_length_m": path,
+        "path_to_catch_m": path_at_catch,
         "final_distance_m": dist,
         "non_finite": nonfinite,
         "sim_time_s": t,
@@ -130,4 +173,6 @@ def simulate(scenario: Scenario, keep_log: bool = True, seed: Optional[int] = No
         "real_time_factor": t / wall if wall > 0 else None,
         "seed": sim.seed if seed is None else seed,
     }
+    if per_track:
+        result.metrics["track"] = track
     return result

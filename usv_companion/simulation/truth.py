@@ -56,6 +56,43 @@ def hull_hits_ellipse(ob: EllipseObstacle, north: float, east: float, yaw: float
     return min(_seg_dist2(*pts[i], *pts[(i + 1) % 4]) for i in range(4)) <= 1.0
 
 
+def hull_corners(north: float, east: float, yaw: float, length: float, beam: float):
+    """The hull rectangle's corners (bow starboard, bow port, stern port, stern starboard)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    hl, hb = length / 2.0, beam / 2.0
+    return [(north + bx * c - by * s, east + bx * s + by * c)
+            for bx, by in ((hl, hb), (hl, -hb), (-hl, -hb), (-hl, hb))]
+
+
+_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+
+
+def hull_clearance(ob: EllipseObstacle, north: float, east: float, yaw: float,
+                   length: float, beam: float, iterations: int = 24) -> float:
+    """Distance (m) from the hull rectangle's outline to the ellipse boundary (negative where
+    an outline point is inside). Outside a convex set the distance is convex along a segment,
+    so a golden-section search per edge finds its minimum."""
+    pts = hull_corners(north, east, yaw, length, beam)
+    best = math.inf
+    for (n0, e0), (n1, e1) in zip(pts, pts[1:] + pts[:1]):
+        def d(u):
+            return signed_distance(ob, n0 + u * (n1 - n0), e0 + u * (e1 - e0))
+        lo, hi = 0.0, 1.0
+        x1, x2 = hi - _GOLDEN * (hi - lo), lo + _GOLDEN * (hi - lo)
+        f1, f2 = d(x1), d(x2)
+        for _ in range(iterations):
+            if f1 < f2:
+                hi, x2, f2 = x2, x1, f1
+                x1 = hi - _GOLDEN * (hi - lo)
+                f1 = d(x1)
+            else:
+                lo, x1, f1 = x1, x2, f2
+                x2 = lo + _GOLDEN * (hi - lo)
+                f2 = d(x2)
+        best = min(best, f1, f2, d(0.0))
+    return best
+
+
 class TruthRecorder:
     """Accumulates ground truth as the world advances; `write(path)` dumps JSON atomically."""
 
@@ -83,8 +120,8 @@ class TruthRecorder:
     def observe(self, t_us: int, state: tuple, port_n: float, stbd_n: float,
                 obstacles: tuple[EllipseObstacle, ...], target: tuple[float, float],
                 clearance: bool = True):
-        """Record one plant step. `obstacles` are the initial ellipses (moved here to time t);
-        the exact clearance is evaluated only when `clearance` (once per control period)."""
+        """Record one plant step. `obstacles` are the ellipses at time t; the exact clearance
+        is evaluated only when `clearance` (once per control period)."""
         t = t_us * 1e-6
         self.t = t
         n, e, yaw = state[0], state[1], state[2]
@@ -92,16 +129,15 @@ class TruthRecorder:
             self.path_length += math.hypot(n - self._last_pos[0], e - self._last_pos[1])
         self._last_pos = (n, e)
         self.peak_force = max(self.peak_force, abs(port_n), abs(stbd_n))
-        for ob0 in obstacles:
-            rough = math.hypot(n - ob0.north - ob0.vn * t, e - ob0.east - ob0.ve * t) - ob0.a
-            best, _ = self.min_clear[ob0.id]
+        for ob in obstacles:
+            rough = math.hypot(n - ob.north, e - ob.east) - ob.a
+            best, _ = self.min_clear[ob.id]
             near_hull = rough < self.half_diag
             if not near_hull and not (clearance and rough < best):
-                if self._hull_contact[ob0.id] is not None:
-                    self._hull_contact[ob0.id]["end_s"] = t
-                    self._hull_contact[ob0.id] = None
+                if self._hull_contact[ob.id] is not None:
+                    self._hull_contact[ob.id]["end_s"] = t
+                    self._hull_contact[ob.id] = None
                 continue
-            ob = ob0.at(t)
             if clearance and rough < best:
                 d = signed_distance(ob, n, e)
                 if d < best:
