@@ -9,7 +9,8 @@ import pytest
 
 from usv_companion.core.geometry import level
 from usv_companion.core.types import EllipseObstacle
-from usv_companion.daemon.tracks import (ObstacleTracks, boundary_points, enclose_ellipses,
+from usv_companion.daemon.tracks import ObstacleTracks
+from usv_companion.core.enclosing import (boundary_points, enclose_ellipses,
                                          enclosing_ellipse, overlaps)
 
 

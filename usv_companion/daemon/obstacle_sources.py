@@ -17,7 +17,7 @@ from usv_companion.core.types import EllipseObstacle
 from usv_companion.mavlink import dialect as d
 from usv_companion.mavlink.messages import global_to_local
 
-from .tracks import enclosing_ellipse
+from ..core.enclosing import enclosing_ellipse
 
 SQRT2 = math.sqrt(2.0)
 UINT16_MAX = 0xFFFF

@@ -1,0 +1,215 @@
+"""Ellipse relations (paper Section 2.3): overlap, and one ellipse enclosing several.
+
+"When two or more obstacles collide or are in close contact to each other, they can be
+approximated as a single obstacle and enclosed by a larger ellipse." The planner merges
+touching inflated ellipses with these (a gap narrower than the hull is closed), the daemon's
+obstacle tracks and the camera tracker use the same minimum-volume enclosing ellipse.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .geometry import signed_distance
+from .types import EllipseObstacle
+
+
+# --- minimum-volume enclosing ellipse ------------------------------------------------------
+def enclosing_ellipse(points: np.ndarray, tol: float = 1e-3,
+                      max_iter: int = 5000) -> tuple[float, float, float, float, float]:
+    """(north, east, a, b, orientation) of an ellipse enclosing every point, a >= b >= 0.
+
+    Khachiyan's minimum-volume enclosing ellipse with Todd-Yildirim away steps, run to a
+    relative tolerance `tol` (area within about (1 + tol) of the optimum), then scaled about its
+    centre so that every point satisfies level <= 0 exactly (the iteration alone only
+    guarantees level <= tol). One point gives a = b = 0; collinear points a segment (b = 0).
+    """
+    p = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(p) == 0:
+        raise ValueError("no points")
+    if not np.all(np.isfinite(p)):
+        raise ValueError("non-finite point")
+    mean = p.mean(axis=0)
+    q = p - mean
+    scale = float(np.max(np.abs(q)))
+    if scale == 0.0:
+        return float(mean[0]), float(mean[1]), 0.0, 0.0, 0.0
+    q = q / scale                                          # conditioning: unit-size cloud
+    _, sv, vt = np.linalg.svd(q, full_matrices=False)
+    if sv[1] <= 1e-9 * sv[0]:
+        return _segment(mean, q, vt[0], scale)
+    c, shape = _khachiyan(q, tol, max_iter)
+    d = q - c
+    worst = float(np.max(np.einsum("ij,jk,ik->i", d, shape, d)))
+    if worst > 1.0:
+        shape = shape / worst                              # guaranteed enclosure
+    evals, evecs = np.linalg.eigh(shape)                   # ascending: major axis first
+    a = scale / math.sqrt(evals[0])
+    b = scale / math.sqrt(evals[1])
+    major = evecs[:, 0]
+    centre = mean + scale * c
+    return float(centre[0]), float(centre[1]), float(a), float(b), _axis_angle(major[0], major[1])
+
+
+def _segment(mean: np.ndarray, q: np.ndarray, direction: np.ndarray,
+             scale: float) -> tuple[float, float, float, float, float]:
+    """Degenerate MVEE of collinear points: the segment between the extreme projections."""
+    s = q @ direction
+    lo, hi = float(s.min()), float(s.max())
+    centre = mean + scale * direction * 0.5 * (lo + hi)
+    return (float(centre[0]), float(centre[1]), 0.5 * (hi - lo) * scale, 0.0,
+            _axis_angle(direction[0], direction[1]))
+
+
+def _khachiyan(q: np.ndarray, tol: float, max_iter: int) -> tuple[np.ndarray, np.ndarray]:
+    """Centre c and shape matrix E, (x - c)^T E (x - c) <= 1 + O(tol), of the MVEE of q (n x 2)."""
+    n, dim = q.shape
+    lifted = np.hstack([q, np.ones((n, 1))])               # points lifted to (x, 1)
+    u = _initial_weights(q)
+    m = dim + 1.0
+    for _ in range(max_iter):
+        v = (lifted * u[:, None]).T @ lifted
+        g = np.einsum("ij,jk,ik->i", lifted, np.linalg.inv(v), lifted)
+        j = int(np.argmax(g))
+        held = np.flatnonzero(u > 0.0)
+        k = int(held[np.argmin(g[held])])
+        up, down = g[j] / m - 1.0, 1.0 - g[k] / m
+        if max(up, down) <= tol:
+            break
+        if up >= down:                                     # Khachiyan step toward point j
+            step = (g[j] - m) / (m * (g[j] - 1.0))
+            u *= 1.0 - step
+            u[j] += step
+        else:                                              # away step: shed weight from k
+            cap = u[k] / (1.0 - u[k]) if u[k] < 1.0 else math.inf
+            step = (m - g[k]) / (m * (g[k] - 1.0)) if g[k] > 1.0 else math.inf
+            step = min(step, cap)
+            u *= 1.0 + step
+            u[k] -= step
+            u[k] = max(u[k], 0.0)
+    c = u @ q
+    cov = (q * u[:, None]).T @ q - np.outer(c, c)
+    return c, np.linalg.inv(cov) / dim
+
+
+def _initial_weights(q: np.ndarray) -> np.ndarray:
+    """Weights on the extreme points along four directions (a Kumar-Yildirim style start).
+
+    Starting from a few extreme points instead of uniform weights saves most of the
+    iterations; uniform weights remain the fallback when those points are collinear.
+    """
+    n = len(q)
+    idx = set()
+    for direction in ((1.0, 0.0), (0.0, 1.0), (1.0, 1.0), (1.0, -1.0)):
+        s = q @ np.array(direction)
+        idx.update((int(np.argmax(s)), int(np.argmin(s))))
+    chosen = q[sorted(idx)]
+    spread = np.linalg.svd(chosen - chosen.mean(axis=0), compute_uv=False)
+    if len(chosen) < 3 or spread[1] <= 1e-6 * spread[0]:
+        return np.full(n, 1.0 / n)
+    u = np.zeros(n)
+    u[sorted(idx)] = 1.0 / len(idx)
+    return u
+
+
+def _axis_angle(n: float, e: float) -> float:
+    """Angle of an axis direction from north toward east, in (-pi/2, pi/2]."""
+    return wrap_half_turn(math.atan2(e, n))
+
+
+def wrap_half_turn(x: float) -> float:
+    """Angle modulo pi into (-pi/2, pi/2] (an ellipse is symmetric under a half turn)."""
+    y = math.fmod(x + 0.5 * math.pi, math.pi)
+    if y <= 0.0:
+        y += math.pi
+    return y - 0.5 * math.pi
+
+
+# --- ellipse-ellipse relations ---------------------------------------------------------------
+def _frame(ob: EllipseObstacle) -> tuple[np.ndarray, np.ndarray]:
+    """Centre and matrix L of the ellipse {centre + L w : |w| <= 1}."""
+    c, s = math.cos(ob.orientation), math.sin(ob.orientation)
+    return np.array([ob.north, ob.east]), np.array([[c * ob.a, -s * ob.b], [s * ob.a, c * ob.b]])
+
+
+def _in_unit_frame(ob: EllipseObstacle, ref: EllipseObstacle) -> tuple[np.ndarray, np.ndarray]:
+    """`ob` as {c + M w : |w| <= 1} in coordinates where `ref` is the unit disk."""
+    c_ob, l_ob = _frame(ob)
+    c_ref, l_ref = _frame(ref)
+    inv = np.linalg.inv(l_ref)
+    return inv @ (c_ob - c_ref), inv @ l_ob
+
+
+def overlaps(e1: EllipseObstacle, e2: EllipseObstacle, margin: float = 0.0) -> bool:
+    """True when the two ellipses, each grown by `margin`, intersect or touch (exact).
+
+    An affine map takes `e2` to the unit disk and `e1` to another ellipse; they meet iff that
+    ellipse comes within distance 1 of the origin (or contains it), which the exact
+    point-to-ellipse distance of `core.geometry.signed_distance` decides.
+    """
+    e1, e2 = e1.inflated(margin), e2.inflated(margin)
+    c, m = _in_unit_frame(e1, e2)
+    u, s, _ = np.linalg.svd(m)
+    image = EllipseObstacle(0, float(c[0]), float(c[1]), float(s[0]), max(float(s[1]), 1e-12),
+                            math.atan2(u[1, 0], u[0, 0]))
+    return signed_distance(image, 0.0, 0.0) <= 1.0 + 1e-9
+
+
+def _reach(ob: EllipseObstacle, ref: EllipseObstacle, samples: int = 360) -> float:
+    """Upper bound on max level-radius of `ob` in `ref`'s unit frame (<= 1: ob inside ref).
+
+    The boundary point c + M w(theta) moves at most |M|_2 per radian, so the true maximum
+    exceeds the sampled one by at most |M|_2 * pi / samples.
+    """
+    c, m = _in_unit_frame(ob, ref)
+    th = np.linspace(0.0, 2.0 * math.pi, samples, endpoint=False)
+    pts = c[:, None] + m @ np.vstack([np.cos(th), np.sin(th)])
+    return float(np.max(np.hypot(pts[0], pts[1]))) + float(np.linalg.norm(m, 2)) * math.pi / samples
+
+
+def boundary_points(ob: EllipseObstacle, samples: int = 48) -> np.ndarray:
+    """`samples` points (n x 2, north/east) evenly spaced in parameter on the boundary."""
+    c, m = _frame(ob)
+    th = np.linspace(0.0, 2.0 * math.pi, samples, endpoint=False)
+    return (c[:, None] + m @ np.vstack([np.cos(th), np.sin(th)])).T
+
+
+def enclose_ellipses(members: list[EllipseObstacle], samples: int = 48) -> EllipseObstacle:
+    """One ellipse containing every member entirely (Section 2.3), id = smallest member id.
+
+    MVEE of densely sampled member boundaries, then scaled about its centre until a bound on
+    each member's farthest point (`_reach`) is inside: enclosure is guaranteed, not sampled.
+    Velocity is the members' mean; the turn rate is zero (a merged shape does not rotate
+    rigidly).
+    """
+    if len(members) == 1:
+        return members[0]
+    pts = np.vstack([boundary_points(ob, samples) for ob in members])
+    n, e, a, b, phi = enclosing_ellipse(pts)
+    merged = EllipseObstacle(0, n, e, a, max(b, 1e-9 * a), phi)
+    grow = max(1.0, max(_reach(ob, merged) for ob in members))
+    return EllipseObstacle(min(ob.id for ob in members), n, e, a * grow, merged.b * grow, phi,
+                           float(np.mean([ob.vn for ob in members])),
+                           float(np.mean([ob.ve for ob in members])), 0.0)
+
+
+def touching_groups(obs: list[EllipseObstacle], margin: float = 0.0) -> list[list[int]]:
+    """Indices of `obs` grouped into connected components of the `overlaps` relation."""
+    parent = list(range(len(obs)))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i in range(len(obs)):
+        for j in range(i + 1, len(obs)):
+            if root(i) != root(j) and overlaps(obs[i], obs[j], margin):
+                parent[root(j)] = root(i)
+    groups: dict[int, list[int]] = {}
+    for i in range(len(obs)):
+        groups.setdefault(root(i), []).append(i)
+    return list(groups.values())
