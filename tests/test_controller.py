@@ -102,7 +102,8 @@ def test_turn_around_guard_turns_toward_a_desired_velocity_astern():
     ctl = SlidingModeController(P, ControllerConfig())
     # heading north, desired velocity south-east: far off the bow
     out = ctl.compute(0.0, 0.2, 0.0, 0.0, (-0.5, 0.3), (0.0, 0.0), lambda f: (0.0, 0.0))
-    assert out.mode == "guard" and out.T > 0 and out.f == 0.0   # starboard turn toward it
+    assert out.mode == "guard" and out.T > 0                    # starboard turn toward it
+    assert out.f < 0.0                 # backing off along the desired velocity while it turns
     ctl.integrate(0.01, 0.0, 0.2, 0.0, (-0.5, 0.3), saturated=False)
     assert ctl.int_vx == 0.0 and ctl.int_vy == 0.0                  # frozen in the guard
     out = ctl.compute(math.atan2(0.3, -0.5) - 0.2, 0.2, 0.0, 0.0, (-0.5, 0.3), (0.0, 0.0), lambda f: (0.0, 0.0))

@@ -198,10 +198,11 @@ def vessel_from(sec: Section) -> Vessel:
     max_T = limits.number("max_yaw_moment_nm", math.inf, positive=True)
     limits.done()
     sep = sec.number("propeller_separation_m", positive=True)
+    min_turn = sec.number("min_turn_speed_mps", 0.0, minimum=0.0)
     sec.done()
     return Vessel(name=name, model=model, separation_m=sep, length_m=length, beam_m=beam,
                   thrusters=curve, thruster_time_constant_s=tau, max_surge_force_n=max_f,
-                  max_yaw_moment_nm=max_T)
+                  max_yaw_moment_nm=max_T, min_turn_speed_mps=min_turn)
 
 
 # --- scenario -------------------------------------------------------------------------------

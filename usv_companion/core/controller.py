@@ -32,10 +32,21 @@ with vx' evaluated from the model at the surge force f just computed. Then
 where |A|_model sums the magnitudes of A's model terms. b is regularised to |b| >= b_min
 (sign kept): it vanishes where v_xd = (m11/m22) vx.
 
-Practical guards (NOTES.md): when the desired velocity is more than `guard_enter_rad` off the bow
-the sliding surfaces would be met driving astern, so a PD heading law turns the boat first
-(integrators frozen) until it is within `guard_exit_rad`; integrators are also frozen while the
-propellers saturate (anti-windup).
+Practical guards (docs/paper-notes.md): when the desired velocity is more than `guard_enter_rad`
+off the bow the sliding surfaces would be met driving astern, so a heading law turns the boat
+first (integrators frozen) until it is within `guard_exit_rad`; integrators are also frozen while
+the propellers saturate (anti-windup). The guard is scaled to the vessel by its model: a
+critically damped second-order heading response of bandwidth w_n,
+
+    T = m33 (w_n^2 e - 2 w_n w) + (m22 - m11) vx vy + d3 g3(w),      e = heading error,
+
+and it keeps moving along the desired velocity as far as the heading allows (a boat stopped to
+turn is a target for a moving obstacle): the surge reference is the desired velocity's
+component along the bow, F . e_x, no further astern than half the desired speed, and no slower
+than the vessel's `min_turn_speed_mps` (a boat that yaws only when moving ahead, like ArduPilot's
+motorboat, turns on a circle instead of pivoting),
+
+    f = m11 lambda1 (v_ref - vx) - m22 vy w + d1 g1(vx).
 """
 
 from __future__ import annotations
@@ -59,8 +70,7 @@ class ControllerConfig:
     guard_enter_rad: float = math.radians(100.0)
     guard_exit_rad: float = math.radians(45.0)
     guard_min_speed_mps: float = 0.05
-    guard_kp: float = 0.05            # N m per rad of heading error
-    guard_kd: float = 0.02            # N m per rad/s
+    guard_bandwidth_rad_s: float = 1.5    # w_n of the guard's heading response
 
 
 @dataclass
@@ -77,9 +87,10 @@ def sat(x: float) -> float:
 
 
 class SlidingModeController:
-    def __init__(self, model: ModelParams, config: ControllerConfig):
+    def __init__(self, model: ModelParams, config: ControllerConfig, min_turn_speed_mps: float = 0.0):
         self.p = model
         self.c = config
+        self.min_turn_speed = min_turn_speed_mps
         self.int_vx = 0.0
         self.int_vy = 0.0
         self.guard = False
@@ -138,11 +149,22 @@ class SlidingModeController:
         elif not self.guard and off > c.guard_enter_rad:
             self.guard = True
         if self.guard:
-            err = wrap_angle(math.atan2(F[1], F[0]) - yaw)
-            return ControlOutput(0.0, c.guard_kp * err - c.guard_kd * w, 0.0, 0.0, "guard")
+            return self._turn(yaw, vx, vy, w, F, speed)
         f, s1 = self.surge(yaw, vx, vy, w, F, dF)
         T, s2 = self.lateral(yaw, vx, vy, w, f, F, dF, ddF_of_f(f))
         return ControlOutput(f, T, s1, s2, "smc")
+
+    def _turn(self, yaw, vx, vy, w, F, speed) -> ControlOutput:
+        """The guard: turn toward F with the vessel's own inertia, moving along it meanwhile."""
+        p, c = self.p, self.c
+        err = wrap_angle(math.atan2(F[1], F[0]) - yaw)
+        wn = c.guard_bandwidth_rad_s
+        T = p.m33 * (wn * wn * err - 2.0 * wn * w) + (p.m22 - p.m11) * vx * vy + p.d3 * spow(w, p.alpha3)
+        v_ref = max(F[0] * math.cos(yaw) + F[1] * math.sin(yaw), -0.5 * speed)
+        if self.min_turn_speed > 0.0:
+            v_ref = max(v_ref, self.min_turn_speed)
+        f = p.m11 * c.lambda1 * (v_ref - vx) - p.m22 * vy * w + p.d1 * spow(vx, p.alpha1)
+        return ControlOutput(f, T, 0.0, 0.0, "guard")
 
     def integrate(self, dt: float, yaw, vx, vy, F, saturated: bool):
         """Advance the surface integrals, frozen while saturated or in the guard."""

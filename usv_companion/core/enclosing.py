@@ -176,7 +176,7 @@ def boundary_points(ob: EllipseObstacle, samples: int = 48) -> np.ndarray:
     return (c[:, None] + m @ np.vstack([np.cos(th), np.sin(th)])).T
 
 
-def enclose_ellipses(members: list[EllipseObstacle], samples: int = 48) -> EllipseObstacle:
+def enclose_ellipses(members: list[EllipseObstacle], samples: int = 48, tol: float = 1e-3) -> EllipseObstacle:
     """One ellipse containing every member entirely (Section 2.3), id = smallest member id.
 
     MVEE of densely sampled member boundaries, then scaled about its centre until a bound on
@@ -187,7 +187,7 @@ def enclose_ellipses(members: list[EllipseObstacle], samples: int = 48) -> Ellip
     if len(members) == 1:
         return members[0]
     pts = np.vstack([boundary_points(ob, samples) for ob in members])
-    n, e, a, b, phi = enclosing_ellipse(pts)
+    n, e, a, b, phi = enclosing_ellipse(pts, tol=tol)
     merged = EllipseObstacle(0, n, e, a, max(b, 1e-9 * a), phi)
     grow = max(1.0, max(_reach(ob, merged) for ob in members))
     return EllipseObstacle(min(ob.id for ob in members), n, e, a * grow, merged.b * grow, phi,
@@ -196,8 +196,13 @@ def enclose_ellipses(members: list[EllipseObstacle], samples: int = 48) -> Ellip
 
 
 def touching_groups(obs: list[EllipseObstacle], margin: float = 0.0) -> list[list[int]]:
-    """Indices of `obs` grouped into connected components of the `overlaps` relation."""
-    parent = list(range(len(obs)))
+    """Indices of `obs` grouped into connected components of the `overlaps` relation.
+
+    Sweep and prune: sorted by north, a pair is tested exactly only when the bounding circles
+    (radius a + margin) of the two meet, so n scattered obstacles cost O(n log n) and the exact
+    test runs only for near pairs."""
+    n = len(obs)
+    parent = list(range(n))
 
     def root(i: int) -> int:
         while parent[i] != i:
@@ -205,11 +210,21 @@ def touching_groups(obs: list[EllipseObstacle], margin: float = 0.0) -> list[lis
             i = parent[i]
         return i
 
-    for i in range(len(obs)):
-        for j in range(i + 1, len(obs)):
-            if root(i) != root(j) and overlaps(obs[i], obs[j], margin):
+    order = sorted(range(n), key=lambda i: obs[i].north - obs[i].a)
+    reach = [ob.a + margin for ob in obs]
+    active: list[int] = []
+    for i in order:
+        oi = obs[i]
+        low = oi.north - reach[i]
+        active = [j for j in active if obs[j].north + reach[j] >= low]
+        for j in active:
+            oj = obs[j]
+            r = reach[i] + reach[j]
+            dn, de = oi.north - oj.north, oi.east - oj.east
+            if dn * dn + de * de <= r * r and root(i) != root(j) and overlaps(oi, oj, margin):
                 parent[root(j)] = root(i)
+        active.append(i)
     groups: dict[int, list[int]] = {}
-    for i in range(len(obs)):
+    for i in range(n):
         groups.setdefault(root(i), []).append(i)
-    return list(groups.values())
+    return sorted(groups.values())

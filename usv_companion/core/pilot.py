@@ -36,8 +36,8 @@ class Pilot:
         self.config = config
         v = config.vessel
         self.estimator = StateEstimator(v.model, config.estimator)
-        self.planner = Planner(config.planner)
-        self.controller = SlidingModeController(v.model, config.controller)
+        self.planner = Planner(config.planner, v)
+        self.controller = SlidingModeController(v.model, config.controller, v.min_turn_speed_mps)
         self._t: Optional[float] = None
         self._applied = (0.0, 0.0)     # (f, T) of the last command actually allocated
         self._saturated = False
@@ -99,7 +99,8 @@ class Pilot:
         controller's integrators; the plan is kept (its ramps and blend restart at the next
         switch)."""
         self.estimator = StateEstimator(self.config.vessel.model, self.config.estimator)
-        self.controller = SlidingModeController(self.config.vessel.model, self.config.controller)
+        self.controller = SlidingModeController(self.config.vessel.model, self.config.controller,
+                                              self.config.vessel.min_turn_speed_mps)
         self._t = None
         self._applied = (0.0, 0.0)
         self._saturated = False

@@ -1,26 +1,41 @@
 """Obstacle selection and trajectory switching (paper Section 2.4, Steps 1-5, Remark 2).
 
-At every step the straight line of sight (LOS) from the vessel to the target is tested against
-the (inflated) ellipses. The nearest blocking ellipse gets a limit-cycle field (Eq. 17); with
-none, the target field (Eq. 4) is used. Each new field starts its gain and rate ramps (Eqs. 5-6,
-12-13) and a quintic blend g(t) (Eqs. 20-22) that carries the previous desired velocity and its
-rate continuously into the new field.
+At every step the way to the target is tested against the (inflated) ellipses. The nearest
+blocking ellipse gets a limit-cycle field (Eq. 17); with none, the target field (Eq. 4) is
+used. Each new field starts its gain and rate ramps (Eqs. 5-6, 12-13) and a quintic blend g(t)
+(Eqs. 20-22) that carries the previous desired velocity and its rate continuously into the new
+field.
 
-Safety filter (not in the paper): each field sees one obstacle, so on the way to the next limit
-cycle the desired path may cut through an obstacle it has just left or passes close by. For
-every other ellipse within `barrier_range_m` (at least 1.5 speed_cap / barrier_rate, beyond
-which the filter cannot act), the desired velocity is corrected minimally along
-the ellipse's gradient so that d ell/dt >= -barrier_rate * ell (a control barrier function; near
-the boundary this limits the approach speed to barrier_rate times the distance). The active
-ellipse is filtered only from inside, so a vessel pushed into it steers out at that rate. Set
-barrier_rate to 0 to follow the paper literally.
+Two modes. `paper_mode: true` is the method as the paper states it, with only what it cannot do
+without (below: hysteresis; the phase-rate and velocity corrections of docs/paper-notes.md) and
+the first safety filter (`barrier_rate: 0` turns that off too: the paper literally). The default
+safe mode keeps the paper's equations as the core and adds, each against a failure measured on
+random scenes (docs/planner.md, with the campaign figures):
 
-Hysteresis, so that pose noise does not make the plan flicker (NOTES.md):
+1. clearance: the ellipses are inflated beyond the hull margin by `clearance_hull_lengths`
+   times the hull length, what the controller cannot promise; the limit cycle lies there, not
+   on the obstacle;
+2. merging (Section 2.3): touching inflated ellipses are planned around as one enclosing
+   ellipse, so a gap narrower than the vessel is closed (`merging.Merger`);
+3. prediction: an obstacle blocks if the vessel's straight run to the target, relative to the
+   obstacle's motion, enters it within `horizon_s` (`prediction.blocking_entry`), and the
+   rotation sense is chosen in the obstacle's own frame;
+4. circulation: the limit cycle's rate is set from a tangential speed (`cycle_speed_fraction`
+   of the cap, Omega_bar = v / sqrt((a^2 + b^2)/2)) rather than one rate for every size, and
+   raised by the obstacle's own spin where that spin opposes it, so the vessel never sits on a
+   cycle that turns as fast against it;
+5. safety filter on every obstacle in reach, real ellipses plus the hull margin, at a rate the
+   vessel can brake for (`safety.BarrierFilter`);
+6. the speed cap applied to the final desired velocity (after blend and filter);
+7. urgency: an obstacle predicted within the braking distance plus a hull length overrides the
+   dwell time.
+
+Hysteresis, so that pose noise does not make the plan flicker (docs/paper-notes.md):
 - an obstacle the vessel is inside blocks only if the LOS points further inward;
 - the current obstacle is released as soon as the LOS misses it;
 - the obstacle just released re-engages only on an ellipse shrunk by `reengage_shrink`;
 - switches are at least `dwell_s` apart, unless a blocking entry is nearer than
-  `urgent_distance_m`;
+  `urgent_distance_m` (or the braking distance, above);
 - a new obstacle replaces the current one only if its entry is nearer by `switch_margin_m`;
 - the rotation sign is fixed at the switch: sigma = sign(u0 x du), the cross product of the
   vessel's offset from the centre and the LOS direction in the ellipse's normalised frame.
@@ -35,10 +50,14 @@ from typing import Optional
 import numpy as np
 
 from .fields import LimitCycleField, TargetField
-from .geometry import normalised, segment_entries, unit_disc_entry
+from .geometry import level, normalised, segment_entries, unit_disc_entry
+from .merging import Merger
 from .obstacles import ObstacleSet
+from .prediction import blocking_entry, rotation_sense
 from .ramps import QuinticBlend, QuinticRamp
+from .safety import BarrierFilter, braking_rate
 from .types import EllipseObstacle, TargetState
+from .vessel import Vessel
 
 _VECTORISE_ABOVE = 16
 _DIFF_STEP_S = 1e-3
@@ -48,17 +67,22 @@ _DIFF_STEP_S = 1e-3
 class PlannerConfig:
     target_gain: float = 0.25          # k_bar on the transitional target trajectory
     cycle_gain: float = 0.04           # k_bar on limit cycles
-    cycle_rate: float = 0.05           # Omega_bar (rad/s), magnitude
+    cycle_rate: float = 0.05           # Omega_bar (rad/s), magnitude (paper mode, or fraction 0)
     transition_s: float = 0.2          # ramp and blend period (paper Section 4)
-    speed_cap_mps: float = 1.2         # desired-speed cap, direction kept (NOTES item 4)
+    speed_cap_mps: float = 1.2         # desired-speed cap, direction kept (paper-notes item 4)
     inflation_m: float = 0.0           # added to both semi-axes (hull half-length + margin)
     dwell_s: float = 1.0
     reengage_shrink: float = 0.95
     switch_margin_m: float = 0.25
     urgent_distance_m: float = 0.0
-    barrier_rate: float = 2.0          # 1/s; 0 disables the safety filter on other obstacles
+    barrier_rate: float = 2.0          # 1/s; 0 disables the safety filter (paper mode)
     barrier_margin_m: float = 0.02     # the filter keeps this far outside the inflated ellipses
-    barrier_range_m: float = 0.5       # obstacles nearer than this are filtered (see above)
+    barrier_range_m: float = 0.5       # paper mode: obstacles nearer than this are filtered
+    paper_mode: bool = False           # the paper's method (see the module docstring)
+    clearance_hull_lengths: float = 0.25   # safe mode: limit cycles this far beyond the inflation
+    cycle_speed_fraction: float = 0.6  # safe mode: tangential speed on cycles / cap (0: cycle_rate)
+    horizon_s: float = 8.0             # safe mode: how far ahead moving obstacles are predicted
+    merge_touching: bool = True        # safe mode: touching inflated ellipses planned as one
 
 
 @dataclass(frozen=True)
@@ -74,34 +98,48 @@ class Plan:
 class Planner:
     """Stateful trajectory selector; `desired` is the velocity field currently in force."""
 
-    def __init__(self, config: PlannerConfig):
+    def __init__(self, config: PlannerConfig, vessel: Optional[Vessel] = None):
         self.config = config
+        vessel = vessel if vessel is not None else Vessel()
         self.plan: Optional[Plan] = None
         self._field = None
         self._blend: tuple[QuinticBlend, QuinticBlend] | None = None
         self._last_switch_t = -math.inf
         self._released_id: Optional[int] = None
-        self._guarded: list[tuple[EllipseObstacle, bool]] = []
+        self._guarded: list[tuple[EllipseObstacle, bool]] = []     # paper mode's filter
         self._guard_t = 0.0
+        cap = config.speed_cap_mps
+        m = vessel.model
+        self.safe = not config.paper_mode
+        self.clearance_m = config.clearance_hull_lengths * vessel.length_m if self.safe else 0.0
+        self._merger = Merger() if self.safe and config.merge_touching else None
+        gamma = min(config.barrier_rate, braking_rate(vessel.max_reverse_n, m.m11, m.d1, m.alpha1, cap))
+        self.barrier = BarrierFilter(gamma if config.barrier_rate > 0.0 else 0.0, config.barrier_margin_m, cap)
+        a_brake = gamma * cap if gamma > 0.0 else math.inf
+        self.urgent_m = max(config.urgent_distance_m,
+                            cap * cap / (2.0 * a_brake) + vessel.length_m if self.safe else 0.0)
+        self.members: dict[int, tuple[int, ...]] = {}              # planning id -> obstacle ids
 
     # --- the field in force ---------------------------------------------------------------
     def desired(self, north: float, east: float, t: float) -> tuple[float, float]:
-        """Capped field velocity plus the continuity blend (Eq. 20)."""
+        """Capped field velocity plus the continuity blend (Eq. 20), filtered (and capped)."""
         vn, ve = self._field.velocity(north, east, t)
         cap = self.config.speed_cap_mps
-        speed = math.hypot(vn, ve)
-        if speed > cap:
-            vn, ve = vn * cap / speed, ve * cap / speed
+        vn, ve = _capped(vn, ve, cap)
         if self._blend is not None:
             bn, be = self._blend
             vn += bn.value(t)
             ve += be.value(t)
-        if self._guarded:
-            vn, ve = self._barrier(north, east, t, vn, ve)
-        return vn, ve
+        if not self.safe:
+            if self._guarded:
+                vn, ve = self._paper_barrier(north, east, t, vn, ve)
+            return vn, ve
+        if self.barrier.watched:
+            vn, ve = self.barrier.apply(north, east, t, vn, ve)
+        return _capped(vn, ve, cap)
 
-    def _barrier(self, north, east, t, vn, ve):
-        """Minimal correction keeping d ell/dt >= -gamma ell for each nearby other ellipse."""
+    def _paper_barrier(self, north, east, t, vn, ve):
+        """The first wave's filter: d ell/dt >= -gamma ell for each nearby other ellipse."""
         gamma = self.config.barrier_rate
         dt = t - self._guard_t
         for ob, inside_only in self._guarded:
@@ -158,25 +196,28 @@ class Planner:
 
         `obstacles`: a sequence of EllipseObstacle or an ObstacleSet (uninflated).
         """
+        if self.safe:
+            hits, cur_ob, near = self._scan_safe(t, north, east, target, obstacles)
+        elif len(obstacles) > _VECTORISE_ABOVE:
+            hits, cur_ob, near = self._scan_vectorised(north, east, target, ObstacleSet.of(obstacles))
+        else:
+            hits, cur_ob, near = self._scan(north, east, target, obstacles)
+        return self._select(t, north, east, vel, target, hits, cur_ob, near)
+
+    def _select(self, t, north, east, vel, target, hits, cur_ob, near) -> bool:
         cfg = self.config
         current = self.plan.obstacle_id if self.plan is not None else None
-        if len(obstacles) > _VECTORISE_ABOVE:
-            hits, cur_ob, near = self._scan_vectorised(north, east, target, ObstacleSet.of(obstacles), current)
-        else:
-            hits, cur_ob, near = self._scan(north, east, target, obstacles, current)
-        los = math.hypot(target.north - north, target.east - east)
         cur_entry = None
-        best_entry, best_ob = math.inf, None
-        for ob, s in hits:
-            d = s * los
+        best_entry, best_ob, best_dir = math.inf, None, None
+        for ob, d, rel in hits:
             if ob.id == current:
                 cur_entry = d
             elif d < best_entry:
-                best_entry, best_ob = d, ob
+                best_entry, best_ob, best_dir = d, ob, rel
 
         if self.plan is None:
-            self._switch(t, north, east, vel, target, best_ob)
-            self._watch(t, near, best_ob)
+            self._switch(t, north, east, vel, target, best_ob, best_dir)
+            self._watch(t, north, east, near, best_ob)
             return True
 
         want = None   # an obstacle, "target", or None to keep the current plan
@@ -188,22 +229,49 @@ class Planner:
         elif best_ob is not None and best_entry < cur_entry - cfg.switch_margin_m:
             want = best_ob
         if want is not None:
-            urgent = want is best_ob and best_entry < cfg.urgent_distance_m
+            urgent = want is best_ob and best_entry < (self.urgent_m if self.safe else cfg.urgent_distance_m)
             if t - self._last_switch_t >= cfg.dwell_s or urgent:
-                self._switch(t, north, east, vel, target, None if want == "target" else want)
-                self._watch(t, near + ([cur_ob] if cur_ob is not None else []),
-                            None if want == "target" else want)
+                obstacle = None if want == "target" else want
+                self._switch(t, north, east, vel, target, obstacle, best_dir if obstacle is not None else None)
+                self._watch(t, north, east, near + ([cur_ob] if cur_ob is not None and not self.safe else []),
+                            obstacle)
                 return True
         # keep the current plan, following the newest measurement of its obstacle or target
         if cur_ob is not None:
             self._refresh(t, cur_ob)
         elif self.plan.kind == "target":
             self._refresh_target(t, target)
-        self._watch(t, near, cur_ob)
+        self._watch(t, north, east, near, cur_ob)
         return False
 
-    def _scan(self, north, east, target, obstacles, current):
-        """(blocking (inflated obstacle, s) pairs, current inflated obstacle, nearby ones).
+    def _scan_safe(self, t, north, east, target, obstacles):
+        """(blocking (planning ellipse, entry m, relative direction) triples, the current
+        planning ellipse, the hull-inflated obstacles for the safety filter)."""
+        cfg = self.config
+        hull = [ob.inflated(cfg.inflation_m) for ob in obstacles]
+        inflated = [ob.inflated(_clearance_for(ob, self.clearance_m, target)) for ob in hull]
+        if self._merger is not None:
+            planning = self._merger.plan(inflated, north, east, target.north, target.east)
+        else:
+            from .merging import PlanningEllipse
+            planning = [PlanningEllipse(ob, (ob.id,)) for ob in inflated]
+        self.members = {p.ellipse.id: p.members for p in planning}
+        current = self.plan.obstacle_id if self.plan is not None else None
+        hits, cur_ob = [], None
+        for p in planning:
+            ob = p.ellipse
+            if ob.id == current:
+                cur_ob = ob
+            shrink = cfg.reengage_shrink if ob.id == self._released_id else 1.0
+            hit = blocking_entry(ob, north, east, target.north, target.east, cfg.speed_cap_mps,
+                                 cfg.horizon_s, shrink)
+            if hit is not None:
+                hits.append((ob, hit[0], (hit[1], hit[2])))
+        return hits, cur_ob, hull
+
+    def _scan(self, north, east, target, obstacles):
+        """Paper mode: (blocking (inflated obstacle, entry m, LOS) triples, current inflated
+        obstacle, nearby ones).
 
         One pass per ellipse, sharing its rotation between the line-of-sight quadratic
         (geometry.unit_disc_entry), the target-inside and inside-pointing-out rules (`_blocks`)
@@ -211,8 +279,11 @@ class Planner:
         cfg = self.config
         infl = cfg.inflation_m
         reach = self._reach()
+        current = self.plan.obstacle_id if self.plan is not None else None
         hits, cur_ob, near = [], None, []
         tn, te = target.north, target.east
+        los = math.hypot(tn - north, te - east)
+        rel = (tn - north, te - east)
         for raw in obstacles:
             ob = raw.inflated(infl)
             c, s_ = math.cos(ob.orientation), math.sin(ob.orientation)
@@ -230,12 +301,13 @@ class Planner:
             u1, v1 = (c * y1 + s_ * y2) / a, (-s_ * y1 + c * y2) / b
             entry = unit_disc_entry(u0, v0, u1, v1)
             if entry is not None and _blocking(u0, v0, u1, v1, entry):
-                hits.append((ob, entry))
+                hits.append((ob, entry * los, rel))
         return hits, cur_ob, near
 
-    def _scan_vectorised(self, north, east, target, obs: ObstacleSet, current):
+    def _scan_vectorised(self, north, east, target, obs: ObstacleSet):
         cfg = self.config
         infl = cfg.inflation_m
+        current = self.plan.obstacle_id if self.plan is not None else None
         a, b = obs.a + infl, obs.b + infl
         rel = self._released_id
         if rel is not None and rel in obs.index:
@@ -244,12 +316,14 @@ class Planner:
             b[i] *= cfg.reengage_shrink
         s = segment_entries(north, east, target.north, target.east, obs.north, obs.east,
                             obs.cos, obs.sin, a, b)
+        los = math.hypot(target.north - north, target.east - east)
+        direction = (target.north - north, target.east - east)
         hits = []
         for i in np.flatnonzero(~np.isnan(s)).tolist():
             ob = obs[i].inflated(infl)
             test = ob if ob.id != rel else _shrunk(ob, cfg.reengage_shrink)
             if self._blocks(test, north, east, target, float(s[i])) is not None:
-                hits.append((ob, float(s[i])))
+                hits.append((ob, float(s[i]) * los, direction))
         cur_ob = obs[obs.index[current]].inflated(infl) if current in obs.index else None
         reach = self._reach()
         x1, x2 = north - obs.north, east - obs.east
@@ -261,7 +335,7 @@ class Planner:
         return hits, cur_ob, near
 
     def _reach(self) -> float:
-        """How far (m) from an ellipse the safety filter must watch it."""
+        """Paper mode: how far (m) from an ellipse the safety filter must watch it."""
         cfg = self.config
         if cfg.barrier_rate <= 0.0:
             return -1.0
@@ -274,10 +348,15 @@ class Planner:
         u1, v1 = normalised(ob, target.north, target.east)
         return s if _blocking(u0, v0, u1, v1, s) else None
 
-    def _watch(self, t: float, near: list[EllipseObstacle], active: Optional[EllipseObstacle]):
-        """Hand the safety filter the other ellipses near the vessel (inflated by its margin),
-        and the active one, which it acts on only from inside (to steer out faster than the
-        limit-cycle field's own outward drift, Remark 4)."""
+    def _watch(self, t: float, north: float, east: float, near: list[EllipseObstacle],
+               active: Optional[EllipseObstacle]):
+        """Hand the safety filter what it must act on. Safe mode: every hull-inflated obstacle
+        in reach, the active one's members included. Paper mode: the other ellipses near the
+        vessel (inflated by its margin), and the active one, which it acts on only from inside
+        (to steer out faster than the limit-cycle field's own outward drift, Remark 4)."""
+        if self.safe:
+            self.barrier.watch(t, north, east, near)
+            return
         cfg = self.config
         self._guard_t = t
         if cfg.barrier_rate <= 0.0:
@@ -289,7 +368,7 @@ class Planner:
             self._guarded.append((active, True))
 
     # --- switching ------------------------------------------------------------------------
-    def _switch(self, t, north, east, vel, target, ob: Optional[EllipseObstacle]):
+    def _switch(self, t, north, east, vel, target, ob: Optional[EllipseObstacle], direction=None):
         cfg = self.config
         prev_field = self._field is not None
         if prev_field:
@@ -302,21 +381,34 @@ class Planner:
             self._field = TargetField(target, t, QuinticRamp.from_final(t, cfg.transition_s, cfg.target_gain))
             self.plan = Plan("target", None, None, t)
         else:
-            u0, v0 = normalised(ob, north, east)
-            u1, v1 = normalised(ob, target.north, target.east)
-            cross = u0 * (v1 - v0) - v0 * (u1 - u0)
-            sigma = 1 if cross >= 0.0 else -1
+            if direction is None:
+                direction = (target.north - north, target.east - east)
+            sigma = rotation_sense(ob, north, east, *direction)
+            rate = self._cycle_rate(ob, sigma)
             self._field = LimitCycleField(ob, t, QuinticRamp.from_final(t, cfg.transition_s, cfg.cycle_gain),
-                                          QuinticRamp.from_final(t, cfg.transition_s, cfg.cycle_rate), sigma)
+                                          QuinticRamp.from_final(t, cfg.transition_s, rate), sigma)
             self.plan = Plan("limit_cycle", ob.id, "cw" if sigma > 0 else "ccw", t)
             if ob.id == self._released_id:
                 self._released_id = None
         self._blend = None
+        # the new field's rate is taken along the motion under the same filter as the old one
         d_new, r_new, _ = self.derivatives(north, east, t, vel)
         t1 = t + cfg.transition_s
         self._blend = (QuinticBlend(t, t1, d_prev[0] - d_new[0], r_prev[0] - r_new[0]),
                        QuinticBlend(t, t1, d_prev[1] - d_new[1], r_prev[1] - r_new[1]))
         self._last_switch_t = t
+
+    def _cycle_rate(self, ob: EllipseObstacle, sigma: int) -> float:
+        """|Omega_bar| for a new limit cycle: the configured rate (paper mode), or a tangential
+        speed over the ellipse's mean radius, raised by any spin that opposes the sense."""
+        cfg = self.config
+        if not self.safe:
+            return cfg.cycle_rate
+        if cfg.cycle_speed_fraction > 0.0:
+            rate = cfg.cycle_speed_fraction * cfg.speed_cap_mps / math.sqrt(0.5 * (ob.a ** 2 + ob.b ** 2))
+        else:
+            rate = cfg.cycle_rate
+        return rate + max(0.0, -sigma * ob.turn_rate)
 
     def _refresh(self, t: float, ob: EllipseObstacle):
         """Follow the current obstacle's newest measurement without restarting the ramps."""
@@ -325,6 +417,33 @@ class Planner:
 
     def _refresh_target(self, t: float, target: TargetState):
         self._field = TargetField(target, t, self._field.gain)
+
+
+def _clearance_for(ob: EllipseObstacle, clearance: float, target: TargetState) -> float:
+    """The clearance for one (hull-inflated) ellipse: the full one, or less where the target
+    lies within it, so that the target stays just outside the planning ellipse and the vessel
+    still goes around the obstacle to it (a target inside would make the ellipse unavoidable,
+    so ignored, and the target field would pull the vessel into it). A target inside the
+    hull-inflated ellipse itself cannot be reached: that ellipse is left to the safety filter."""
+    if clearance <= 0.0 or level(ob.inflated(clearance), target.north, target.east) > 0.0:
+        return clearance
+    if level(ob, target.north, target.east) <= 0.0:
+        return 0.0
+    lo, hi = 0.0, clearance                     # level(ob + lo) > 0 >= level(ob + hi)
+    for _ in range(20):
+        mid = 0.5 * (lo + hi)
+        if level(ob.inflated(mid), target.north, target.east) > 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return 0.9 * lo
+
+
+def _capped(vn: float, ve: float, cap: float) -> tuple[float, float]:
+    speed = math.hypot(vn, ve)
+    if speed > cap:
+        return vn * cap / speed, ve * cap / speed
+    return vn, ve
 
 
 def _blocking(u0: float, v0: float, u1: float, v1: float, s: float) -> bool:

@@ -74,6 +74,7 @@ class Vessel:
     thruster_time_constant_s: float = 0.0
     max_surge_force_n: float = math.inf     # optional wrench limits (paper Sec. 4.2)
     max_yaw_moment_nm: float = math.inf
+    min_turn_speed_mps: float = 0.0         # a boat that cannot pivot turns at least this fast
 
     @property
     def max_forward_n(self) -> float:

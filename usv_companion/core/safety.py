@@ -1,0 +1,95 @@
+"""The safety filter on the desired velocity (not in the paper): a control barrier function per
+obstacle.
+
+Each limit-cycle field sees one ellipse, so the way to the next cycle can cut through another,
+and any field can be pushed into one by tracking error or a moving obstacle. For each obstacle
+E (the real ellipse inflated by the hull margin plus `margin_m`) let rho be the normalised radius
+of the vessel's position in E's frame (rho = 1 on the boundary) and h = rho - 1, about the
+distance to the boundary over the semi-axis it is measured along. The desired velocity F is
+corrected minimally, along grad rho, so that
+
+    dh/dt = grad rho . (F - v_o - phi_dot x r) >= -gamma h,
+
+the motion relative to the moving, rotating ellipse. Near the boundary that caps the approach
+speed at gamma times the distance, so the vessel closes on an obstacle no faster than it can
+stop: gamma is at most the vessel's braking deceleration over its speed cap (a_brake / V,
+`braking_rate`). From inside (h < 0) the same constraint drives the vessel out at gamma |h|.
+
+Every obstacle whose distance could close within the time the filter needs is watched: the
+distance bound (rho - 1) b (the ellipse grown by d lies inside the one scaled by 1 + d/b) is
+compared with (V + |v_o|) / gamma plus the margin.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Iterable
+
+from .types import EllipseObstacle
+
+
+class BarrierFilter:
+    def __init__(self, rate: float, margin_m: float, speed_cap: float):
+        self.rate = rate
+        self.margin_m = margin_m
+        self.speed_cap = speed_cap
+        self._watched: list[EllipseObstacle] = []
+        self._t = 0.0
+
+    @property
+    def active(self) -> bool:
+        return self.rate > 0.0
+
+    def watch(self, t: float, north: float, east: float, obstacles: Iterable[EllipseObstacle]):
+        """Choose, at time t, the obstacles (already hull-inflated) the filter must act on."""
+        self._t = t
+        self._watched = []
+        if self.rate <= 0.0:
+            return
+        for ob in obstacles:
+            e = ob.inflated(self.margin_m)
+            c, s = math.cos(e.orientation), math.sin(e.orientation)
+            x1, x2 = north - e.north, east - e.east
+            u, v = (c * x1 + s * x2) / e.a, (-s * x1 + c * x2) / e.b
+            lower = e.b * max(math.sqrt(u * u + v * v) - 1.0, 0.0)
+            if lower < (self.speed_cap + math.hypot(e.vn, e.ve)) / self.rate + self.margin_m:
+                self._watched.append(e)
+
+    @property
+    def watched(self) -> list[EllipseObstacle]:
+        return self._watched
+
+    def apply(self, north: float, east: float, t: float, vn: float, ve: float) -> tuple[float, float]:
+        """F corrected so that no watched obstacle's h falls faster than gamma h (see above)."""
+        gamma = self.rate
+        dt = t - self._t
+        for ob in self._watched:
+            x1 = north - (ob.north + ob.vn * dt)
+            x2 = east - (ob.east + ob.ve * dt)
+            phi = ob.orientation + ob.turn_rate * dt
+            c, s = math.cos(phi), math.sin(phi)
+            u = (c * x1 + s * x2) / ob.a
+            v = (-s * x1 + c * x2) / ob.b
+            rho = math.sqrt(u * u + v * v)
+            if rho < 1e-9:
+                continue
+            gu, gv = u / (ob.a * rho), v / (ob.b * rho)        # grad rho in the ellipse frame
+            gn, ge = c * gu - s * gv, s * gu + c * gv
+            rn = vn - ob.vn + ob.turn_rate * x2                  # velocity relative to the
+            re = ve - ob.ve - ob.turn_rate * x1                  # moving, rotating ellipse
+            deficit = -gamma * (rho - 1.0) - (gn * rn + ge * re)
+            g2 = gn * gn + ge * ge
+            if deficit > 0.0 and g2 > 1e-12:
+                vn += deficit * gn / g2
+                ve += deficit * ge / g2
+        return vn, ve
+
+
+def braking_rate(max_reverse_n: float, m11: float, d1: float, alpha1: float, speed_cap: float) -> float:
+    """a_brake / V: a barrier rate at which the approach speed gamma d can always be shed.
+
+    a_brake is what both propellers in full reverse and the hull's drag at half the cap give
+    (m11 v_x' = -2 R - d1 (V/2)^alpha1): a forward-only boat still brakes by its drag."""
+    if speed_cap <= 0.0:
+        return math.inf
+    return (2.0 * max_reverse_n + d1 * (0.5 * speed_cap) ** alpha1) / m11 / speed_cap
