@@ -113,12 +113,15 @@ class Planner:
         self.safe = not config.paper_mode
         self.clearance_m = config.clearance_hull_lengths * vessel.length_m if self.safe else 0.0
         self._merger = Merger() if self.safe and config.merge_touching else None
-        gamma = min(config.barrier_rate, braking_rate(vessel.max_reverse_n, m.m11, m.d1, m.alpha1, cap))
-        self.barrier = BarrierFilter(gamma if config.barrier_rate > 0.0 else 0.0, config.barrier_margin_m, cap)
+        brake = braking_rate(vessel.max_reverse_n, m.m11, m.d1, m.alpha1, cap)
+        gamma = min(config.barrier_rate, brake)
+        self.barrier = BarrierFilter(gamma if config.barrier_rate > 0.0 else 0.0, config.barrier_margin_m, cap,
+                                     lookahead_s=1.0 / brake)
         a_brake = gamma * cap if gamma > 0.0 else math.inf
         self.urgent_m = max(config.urgent_distance_m,
                             cap * cap / (2.0 * a_brake) + vessel.length_m if self.safe else 0.0)
         self.members: dict[int, tuple[int, ...]] = {}              # planning id -> obstacle ids
+        self.keep_sense_gap_m = 2.0 * vessel.length_m + 2.0 * self.clearance_m
 
     # --- the field in force ---------------------------------------------------------------
     def desired(self, north: float, east: float, t: float) -> tuple[float, float]:
@@ -206,6 +209,7 @@ class Planner:
 
     def _select(self, t, north, east, vel, target, hits, cur_ob, near) -> bool:
         cfg = self.config
+        self._vel = vel
         current = self.plan.obstacle_id if self.plan is not None else None
         cur_entry = None
         best_entry, best_ob, best_dir = math.inf, None, None
@@ -229,7 +233,8 @@ class Planner:
         elif best_ob is not None and best_entry < cur_entry - cfg.switch_margin_m:
             want = best_ob
         if want is not None:
-            urgent = want is best_ob and best_entry < (self.urgent_m if self.safe else cfg.urgent_distance_m)
+            urgent = (want is best_ob and best_entry < (self.urgent_m if self.safe else cfg.urgent_distance_m)
+                      and not (self.safe and best_ob.id == self._released_id))
             if t - self._last_switch_t >= cfg.dwell_s or urgent:
                 obstacle = None if want == "target" else want
                 self._switch(t, north, east, vel, target, obstacle, best_dir if obstacle is not None else None)
@@ -355,7 +360,7 @@ class Planner:
         vessel (inflated by its margin), and the active one, which it acts on only from inside
         (to steer out faster than the limit-cycle field's own outward drift, Remark 4)."""
         if self.safe:
-            self.barrier.watch(t, north, east, near)
+            self.barrier.watch(t, north, east, near, self._vel)
             return
         cfg = self.config
         self._guard_t = t
@@ -384,8 +389,12 @@ class Planner:
             if direction is None:
                 direction = (target.north - north, target.east - east)
             sigma = rotation_sense(ob, north, east, *direction)
+            if self.safe and self._field is not None and isinstance(self._field, LimitCycleField) \
+                    and _near(self._field.obstacle, ob, self.keep_sense_gap_m):
+                sigma = self._field.direction          # follow a cluster's boundary one way round
             rate = self._cycle_rate(ob, sigma)
-            self._field = LimitCycleField(ob, t, QuinticRamp.from_final(t, cfg.transition_s, cfg.cycle_gain),
+            gain = cfg.cycle_gain * rate / cfg.cycle_rate if self.safe else cfg.cycle_gain
+            self._field = LimitCycleField(ob, t, QuinticRamp.from_final(t, cfg.transition_s, gain),
                                           QuinticRamp.from_final(t, cfg.transition_s, rate), sigma)
             self.plan = Plan("limit_cycle", ob.id, "cw" if sigma > 0 else "ccw", t)
             if ob.id == self._released_id:
@@ -437,6 +446,12 @@ def _clearance_for(ob: EllipseObstacle, clearance: float, target: TargetState) -
         else:
             hi = mid
     return 0.9 * lo
+
+
+def _near(a: EllipseObstacle, b: EllipseObstacle, gap_m: float) -> bool:
+    """True when the boundaries of a and b may be closer than gap_m (centre distance minus the
+    semi-major axes is a lower bound on their distance)."""
+    return math.hypot(a.north - b.north, a.east - b.east) - a.a - b.a < gap_m
 
 
 def _capped(vn: float, ve: float, cap: float) -> tuple[float, float]:

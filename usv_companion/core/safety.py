@@ -15,9 +15,15 @@ speed at gamma times the distance, so the vessel closes on an obstacle no faster
 stop: gamma is at most the vessel's braking deceleration over its speed cap (a_brake / V,
 `braking_rate`). From inside (h < 0) the same constraint drives the vessel out at gamma |h|.
 
+The desired velocity is tracked with a lag (the vessel cannot shed its speed at once), so the
+same constraint is also enforced at a look-ahead point p + v tau, the vessel's position tau
+seconds ahead at its present velocity, with tau the time to stop from the cap at a_brake: the
+filter starts braking that much earlier when the vessel runs at an obstacle, and does nothing
+when it runs past one (on a tangent the look-ahead point lies further out).
+
 Every obstacle whose distance could close within the time the filter needs is watched: the
 distance bound (rho - 1) b (the ellipse grown by d lies inside the one scaled by 1 + d/b) is
-compared with (V + |v_o|) / gamma plus the margin.
+compared with (V + |v_o|) / gamma plus the look-ahead lead and the margin.
 """
 
 from __future__ import annotations
@@ -29,30 +35,36 @@ from .types import EllipseObstacle
 
 
 class BarrierFilter:
-    def __init__(self, rate: float, margin_m: float, speed_cap: float):
+    def __init__(self, rate: float, margin_m: float, speed_cap: float, lookahead_s: float = 0.0):
         self.rate = rate
         self.margin_m = margin_m
         self.speed_cap = speed_cap
+        self.lookahead_s = lookahead_s
         self._watched: list[EllipseObstacle] = []
         self._t = 0.0
+        self._lead = (0.0, 0.0)
 
     @property
     def active(self) -> bool:
         return self.rate > 0.0
 
-    def watch(self, t: float, north: float, east: float, obstacles: Iterable[EllipseObstacle]):
-        """Choose, at time t, the obstacles (already hull-inflated) the filter must act on."""
+    def watch(self, t: float, north: float, east: float, obstacles: Iterable[EllipseObstacle],
+              velocity: tuple[float, float] = (0.0, 0.0)):
+        """Choose, at time t, the obstacles (already hull-inflated) the filter must act on, for
+        a vessel moving at `velocity` (the lead of its look-ahead point)."""
         self._t = t
         self._watched = []
+        self._lead = (velocity[0] * self.lookahead_s, velocity[1] * self.lookahead_s)
         if self.rate <= 0.0:
             return
+        lead = math.hypot(*self._lead)
         for ob in obstacles:
             e = ob.inflated(self.margin_m)
             c, s = math.cos(e.orientation), math.sin(e.orientation)
             x1, x2 = north - e.north, east - e.east
             u, v = (c * x1 + s * x2) / e.a, (-s * x1 + c * x2) / e.b
             lower = e.b * max(math.sqrt(u * u + v * v) - 1.0, 0.0)
-            if lower < (self.speed_cap + math.hypot(e.vn, e.ve)) / self.rate + self.margin_m:
+            if lower < (self.speed_cap + math.hypot(e.vn, e.ve)) / self.rate + lead + self.margin_m:
                 self._watched.append(e)
 
     @property
@@ -60,7 +72,14 @@ class BarrierFilter:
         return self._watched
 
     def apply(self, north: float, east: float, t: float, vn: float, ve: float) -> tuple[float, float]:
-        """F corrected so that no watched obstacle's h falls faster than gamma h (see above)."""
+        """F corrected so that no watched obstacle's h falls faster than gamma h (see above),
+        at the vessel and at its look-ahead point."""
+        vn, ve = self._apply(north, east, t, vn, ve)
+        if self._lead != (0.0, 0.0):
+            vn, ve = self._apply(north + self._lead[0], east + self._lead[1], t, vn, ve)
+        return vn, ve
+
+    def _apply(self, north: float, east: float, t: float, vn: float, ve: float) -> tuple[float, float]:
         gamma = self.rate
         dt = t - self._t
         for ob in self._watched:
