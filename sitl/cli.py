@@ -1,6 +1,7 @@
 """usv-sitl: run a scenario as a MAVLink vehicle (ArduPilot Rover boat semantics).
 
-    usv-sitl SCENARIO.yaml [--speedup N | --lockstep] [--out udp:127.0.0.1:14550 ...]
+    usv-sitl SCENARIO.yaml [--speedup N | --lockstep [--lockstep-timeout S] [--idle-speedup N]]
+             [--out udp:127.0.0.1:14550 ...]
              [--truth PATH] [--seed N] [--duration S] [--signing-key-file F]
 
 Exit codes: 0 stopped normally (end of --duration, SIGINT, SIGTERM); 2 bad input (the message
@@ -29,7 +30,11 @@ def _parser() -> argparse.ArgumentParser:
     timing.add_argument("--lockstep", action="store_true",
                         help="advance one control period per thruster command received")
     p.add_argument("--lockstep-timeout", type=float, default=0.5, metavar="S",
-                   help="lockstep: advance anyway after S wall seconds without a command (0: never)")
+                   help="lockstep: after S wall seconds without a thruster command nobody is stepping "
+                        "the world, and it runs on its own (0: never)")
+    p.add_argument("--idle-speedup", type=float, default=1.0, metavar="N",
+                   help="lockstep: while nobody steps it, run at N x real time (default 1; "
+                        "0: one control period per --lockstep-timeout)")
     p.add_argument("--out", action="append", metavar="DEVICE",
                    help="link: udp:H:P (send to), udpin:H:P, tcpin:H:P, tcp:H:P, /dev/tty[:BAUD]; "
                         "repeatable; default udp:127.0.0.1:14550")
@@ -105,6 +110,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.lockstep_timeout < 0 or not math.isfinite(args.lockstep_timeout):
         print("usv-sitl: --lockstep-timeout: expected a number >= 0", file=sys.stderr)
         return 2
+    if not args.idle_speedup >= 0:
+        print("usv-sitl: --idle-speedup: expected a number >= 0 (or inf)", file=sys.stderr)
+        return 2
     try:
         scenario = load_scenario(args.scenario)
         cfg = sitl_config(scenario)
@@ -113,7 +121,8 @@ def main(argv: list[str] | None = None) -> int:
         camera = _camera(args, scenario, cfg)
         runner = Runner(scenario, cfg, seed, args.out or ["udp:127.0.0.1:14550"],
                         lockstep=args.lockstep, speedup=args.speedup,
-                        lockstep_timeout_s=args.lockstep_timeout, truth_path=args.truth,
+                        lockstep_timeout_s=args.lockstep_timeout, idle_speedup=args.idle_speedup,
+                        truth_path=args.truth,
                         signing_key=key, truth_every_s=args.truth_every, duration_s=args.duration,
                         camera=camera)
     except ConfigError as exc:

@@ -1,8 +1,14 @@
-"""A small stand-in for Rover's GUIDED/AUTO controllers: track a velocity (or a point) with
-steering from a turn-rate loop and throttle from a speed loop, both in [-1, 1].
+"""Small stand-ins for Rover's steering and speed controllers, in [-1, 1] steering and throttle.
 
-Not Rover's AR_AttitudeControl; enough for planner-only companions (SET_POSITION_TARGET_LOCAL_NED
-with a velocity and yaw or yaw rate) and for simple waypoint missions.
+- `steer_throttle`: track a velocity vector (or a heading, or a turn rate) - the SITL's handling
+  of SET_POSITION_TARGET_LOCAL_NED velocity targets;
+- `heading_speed`: Rover's "heading and speed" (calc_steering_to_heading + calc_throttle): the
+  bow toward a heading, the forward speed toward a value (negative: astern);
+- `rate_speed`: a turn rate and a forward speed (ACRO, STEERING, GUIDED turn-rate targets);
+- `to_point`: the bearing and speed that bring the boat to a point (AR_WPNav in outline).
+
+Not Rover's AR_AttitudeControl (no PID integrators, no acceleration shaping); enough for
+planner-only companions, missions and the autopilot modes of `sitl/navigation.py`.
 """
 
 from __future__ import annotations
@@ -13,7 +19,7 @@ from typing import Optional
 
 from usv_companion.core.model import wrap_angle
 
-MAX_TURN_RATE = 1.0        # rad/s asked of the turn-rate loop
+MAX_TURN_RATE = 1.0        # rad/s asked of the turn-rate loop by heading control
 HEADING_GAIN = 1.5         # rad/s per rad of heading error
 
 
@@ -28,6 +34,24 @@ class Target:
     t_us: int = 0
     body: bool = False                  # vn, ve are forward/starboard (BODY_NED frames)
     offset: bool = False                # north, east are relative to the position at receipt
+
+
+def _clip(v: float) -> float:
+    return max(-1.0, min(1.0, v))
+
+
+def forward_speed(yaw: float, vn: float, ve: float) -> float:
+    return vn * math.cos(yaw) + ve * math.sin(yaw)
+
+
+def rate_steering(rate_d: float, yaw_rate: float, rate_p: float) -> float:
+    """Steering for a turn rate: feed-forward (half scale at MAX_TURN_RATE) plus a P term."""
+    return _clip(rate_d / MAX_TURN_RATE * 0.5 + rate_p * (rate_d - yaw_rate))
+
+
+def speed_throttle(want: float, forward: float, v_max: float, speed_p: float) -> float:
+    """Throttle for a forward speed: feed-forward by the vessel's top speed plus a P term."""
+    return _clip(want / max(v_max, 1e-3) + speed_p * (want - forward))
 
 
 def steer_throttle(target: Target, yaw: float, vn: float, ve: float, yaw_rate: float,
@@ -51,13 +75,43 @@ def steer_throttle(target: Target, yaw: float, vn: float, ve: float, yaw_rate: f
     else:
         err, rate_d = 0.0, 0.0
     steering = rate_d / MAX_TURN_RATE * 0.5 + rate_p * (rate_d - yaw_rate)
-    forward = vn * math.cos(yaw) + ve * math.sin(yaw)
+    forward = forward_speed(yaw, vn, ve)
     if abs(err) > math.pi / 2:
         throttle = 0.0                               # turn toward it first
     else:
         want = speed_d * math.cos(err)
         throttle = want / max(v_max, 1e-3) + speed_p * (want - forward)
-    return max(-1.0, min(1.0, steering)), max(-1.0, min(1.0, throttle))
+    return _clip(steering), _clip(throttle)
+
+
+def heading_speed(heading: float, speed: float, yaw: float, vn: float, ve: float, yaw_rate: float,
+                  v_max: float, rate_p: float, speed_p: float,
+                  turn_first: bool = True) -> tuple[float, float]:
+    """(steering, throttle): bow toward `heading`, forward speed toward `speed` (m/s, < 0 astern).
+
+    With `turn_first` the speed is scaled by the cosine of the heading error (none beyond 90°),
+    so the boat turns before it drives."""
+    err = wrap_angle(heading - yaw)
+    rate_d = max(-MAX_TURN_RATE, min(MAX_TURN_RATE, HEADING_GAIN * err))
+    want = speed * max(math.cos(err), 0.0) if turn_first else speed
+    return (rate_steering(rate_d, yaw_rate, rate_p),
+            speed_throttle(want, forward_speed(yaw, vn, ve), v_max, speed_p))
+
+
+def rate_speed(rate: float, speed: float, yaw: float, vn: float, ve: float, yaw_rate: float,
+               v_max: float, rate_p: float, speed_p: float) -> tuple[float, float]:
+    """(steering, throttle) for a turn rate (rad/s, clockwise positive) and a forward speed."""
+    return (rate_steering(rate, yaw_rate, rate_p),
+            speed_throttle(speed, forward_speed(yaw, vn, ve), v_max, speed_p))
+
+
+def to_point(north: float, east: float, tn: float, te: float, speed_max: float,
+             radius: float) -> tuple[float, float, float]:
+    """(bearing, speed, distance) toward (tn, te): full speed, slowing inside 3 radii."""
+    dn, de = tn - north, te - east
+    dist = math.hypot(dn, de)
+    speed = speed_max * min(1.0, dist / max(3.0 * radius, 1e-3))
+    return math.atan2(de, dn), speed, dist
 
 
 def velocity_to_point(north: float, east: float, tn: float, te: float, cruise: float,

@@ -143,6 +143,21 @@ class RoverMixer:
         return rc_normalised(pwm, self.p(f"RC{n}_MIN"), self.p(f"RC{n}_TRIM"), self.p(f"RC{n}_MAX"),
                              self.p(f"RC{n}_DZ"), bool(self.p(f"RC{n}_REVERSED")))
 
+    def pilot_input(self, rc: Callable[[int], Optional[int]]) -> tuple[float, float]:
+        """Rover's Mode::get_pilot_input: (steering, throttle) in [-1, 1] by PILOT_STEER_TYPE
+        (0 default and 2: steering reversed while the throttle is negative; 1 two paddles on the
+        steering and throttle channels; 3 unchanged). Used by ACRO and STEERING."""
+        st_ch, th_ch = int(self.p("RCMAP_ROLL")), int(self.p("RCMAP_THROTTLE"))
+        if rc(st_ch) is None and rc(th_ch) is None:
+            return 0.0, 0.0                          # radio failsafe: centred, zero throttle
+        steering, throttle = self.rc_input(st_ch, rc), self.rc_input(th_ch, rc)
+        kind = int(self.p("PILOT_STEER_TYPE"))
+        if kind == 1:
+            return 0.5 * (steering - throttle), 0.5 * (steering + throttle)
+        if kind != 3 and throttle < 0.0:
+            steering = -steering
+        return steering, throttle
+
     def pilot(self, rc: Callable[[int], Optional[int]], dt: float) -> tuple[float, float]:
         """MANUAL-mode steering and throttle from the RC inputs (None = no input: neutral)."""
         st_ch, th_ch = int(self.p("RCMAP_ROLL")), int(self.p("RCMAP_THROTTLE"))

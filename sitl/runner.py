@@ -48,13 +48,15 @@ class Runner:
     def __init__(self, scenario: Scenario, cfg: SitlConfig, seed: int, devices: list[str],
                  lockstep: bool = False, speedup: float = 1.0, lockstep_timeout_s: float = 0.5,
                  truth_path: Optional[str] = None, signing_key: Optional[bytes] = None,
-                 truth_every_s: float = 1.0, duration_s: Optional[float] = None, camera=None):
+                 truth_every_s: float = 1.0, duration_s: Optional[float] = None, camera=None,
+                 idle_speedup: float = 0.0):
         self.scenario, self.cfg, self.seed = scenario, cfg, seed
         self.camera = camera                     # sitl.camera.SitlCamera, fed the true pose
         self.world = World(scenario, cfg, seed)
         self.params = ParamTable()
         self._init_params()
-        self.vehicle = Vehicle(self.params, self.world.vessel, cfg.home.lat_deg, cfg.home.lon_deg)
+        self.vehicle = Vehicle(self.params, self.world.vessel, cfg.home.lat_deg, cfg.home.lon_deg,
+                               cfg.home.alt_m)
         n = cfg.noise
         self.pose_sensor = PoseSensor(self.world.rng_sensor, n.position_m, n.heading_rad,
                                       n.velocity_mps, n.yaw_rate_rad_s)
@@ -63,7 +65,8 @@ class Runner:
         self.params.listeners.append(self._param_changed)
         for name in SIM_PARAMS_FROM_CONFIG:
             self._param_changed(name, self.params[name], record=False)
-        self.clock = Lockstep(lockstep_timeout_s) if lockstep else FreeRunning(speedup, self.world.period_us)
+        self.clock = Lockstep(lockstep_timeout_s, idle_speedup=idle_speedup, period_us=self.world.period_us) \
+            if lockstep else FreeRunning(speedup, self.world.period_us)
         self.truth_path = Path(truth_path) if truth_path else None
         self.truth_every_s = truth_every_s
         self.duration_us = None if duration_s is None else int(round(duration_s * 1e6))
@@ -147,6 +150,7 @@ class Runner:
     def _measure(self):
         w = self.world
         n, e, yaw, vn, ve, r = self._state()
+        self.vehicle.observe((n, e, yaw, vn, ve, r))
         meas = self.pose_sensor.measure(w.t_us, n, e, yaw, vn, ve, r, w.schedule.gps_offset(w.t))
         self.snapshot = telemetry.Snapshot(w.t_us, w, self.vehicle, meas, not w.schedule.pose_dropped(w.t),
                                            self.cfg, self.range_sensor)
@@ -179,18 +183,21 @@ class Runner:
 
     def publish(self):
         t = self.world.t_us
+        self._flush_broadcast()
         for ep in self.endpoints:
             for mid in ep.schedule.due(t):
                 for m in self.build(mid):
                     ep.send(m, t)
-        self._flush_statustext()
         for ep in self.endpoints:
             ep.flush(t)
 
-    def _flush_statustext(self):
-        for m in self.vehicle.take_statustext():
-            for ep in self.endpoints:
-                ep.send(m, self.world.t_us)
+    def _flush_broadcast(self):
+        """What the vehicle has for every link (STATUSTEXT, MISSION_ITEM_REACHED, ...), now."""
+        for item in self.vehicle.take_broadcast():
+            msgs = telemetry.STREAMS[item][0](self.snapshot) if isinstance(item, int) else [item]
+            for m in msgs:
+                for ep in self.endpoints:
+                    ep.send(m, self.world.t_us)
 
     # --- input --------------------------------------------------------------------------
     def _register(self):
@@ -233,6 +240,7 @@ class Runner:
                     for due in ep.in_impair.due(self.world.t_us):
                         self._dispatch(ep, due, lockstep_advance=False)
                     if self.clock.lockstep and msg.get_type() in THRUSTER_COMMANDS:
+                        self.clock.commanded()
                         self.advance()                       # a delayed command still moves time
                     continue
                 self._dispatch(ep, msg)
@@ -258,10 +266,14 @@ class Runner:
                     other.send(r[1], t)
             else:
                 ep.send(r, t)
-        self._flush_statustext()
+        self._flush_broadcast()
         ep.flush(t)
+        for other in self.endpoints:
+            if other is not ep:
+                other.flush(t)
         if lockstep_advance and self.clock.lockstep and msg.get_type() in THRUSTER_COMMANDS \
                 and getattr(msg, "target_system", 1) in (0, 1):
+            self.clock.commanded()
             self.advance()
 
     # --- main loop ----------------------------------------------------------------------
@@ -291,8 +303,13 @@ class Runner:
             if self.clock.lockstep:
                 self._heartbeat_wall()
                 self.poll(min(self.clock.wait_s(), 0.2))
-                if self.clock.timed_out() and not self.finished():
+                due = self.clock.periods_due()
+                t_end = time.monotonic() + 0.02
+                while due > 0 and not self.finished():      # nobody steps it: the clock does
                     self.advance()
+                    due -= 1
+                    if time.monotonic() > t_end:
+                        break
             else:
                 due = self.clock.periods_due(self.world.t_us)
                 t_end = time.monotonic() + 0.02

@@ -155,15 +155,30 @@ def vfr_hud(s: Snapshot) -> list:
 
 def mission_current(s: Snapshot) -> list:
     v = s.vehicle
-    total = len(v.missions.items(0))
-    return [d.MAVLink_mission_current_message(v.missions.current, total, 0, 0)]
+    m = v.missions
+    return [d.MAVLink_mission_current_message(m.current_seq(), m.total(), m.mavlink_state(),
+                                              int(int(v.mode) == 10))]          # mission_mode: AUTO
 
 
 def home_position(s: Snapshot) -> list:
-    h = s.cfg.home
-    return [d.MAVLink_home_position_message(int(round(h.lat_deg * 1e7)), int(round(h.lon_deg * 1e7)),
-                                            int(round(h.alt_m * 1000)), 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0],
+    v = s.vehicle
+    lat, lon, alt = v.home_global()
+    n, e = v.home_ne
+    return [d.MAVLink_home_position_message(lat, lon, int(round(alt * 1000)), n, e, 0.0, [1.0, 0.0, 0.0, 0.0],
                                             0.0, 0.0, 0.0, s.t_us)]
+
+
+def gps_global_origin(s: Snapshot) -> list:
+    h = s.cfg.home
+    return [d.MAVLink_gps_global_origin_message(int(round(h.lat_deg * 1e7)), int(round(h.lon_deg * 1e7)),
+                                                int(round(h.alt_m * 1000)), s.t_us)]
+
+
+def attitude_quaternion(s: Snapshot) -> list:
+    if not s.pose_ok:
+        return []
+    q = mm.yaw_quaternion(s.meas.yaw)
+    return [d.MAVLink_attitude_quaternion_message(s.boot_ms, *q, 0.0, 0.0, s.meas.yaw_rate, [0.0, 0.0, 0.0, 0.0])]
 
 
 def follow_target(s: Snapshot) -> list:
@@ -225,6 +240,7 @@ STREAMS: dict[int, tuple[Builder, str]] = {
     d.MAVLINK_MSG_ID_SYSTEM_TIME: (system_time, "SYSTEM_TIME"),
     d.MAVLINK_MSG_ID_GPS_RAW_INT: (gps_raw_int, "GPS_RAW_INT"),
     d.MAVLINK_MSG_ID_ATTITUDE: (attitude, "ATTITUDE"),
+    d.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: (attitude_quaternion, "ATTITUDE_QUATERNION"),
     d.MAVLINK_MSG_ID_LOCAL_POSITION_NED: (local_position_ned, "LOCAL_POSITION_NED"),
     d.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: (global_position_int, "GLOBAL_POSITION_INT"),
     d.MAVLINK_MSG_ID_ODOMETRY: (odometry, "ODOMETRY"),
@@ -233,6 +249,7 @@ STREAMS: dict[int, tuple[Builder, str]] = {
     d.MAVLINK_MSG_ID_VFR_HUD: (vfr_hud, "VFR_HUD"),
     d.MAVLINK_MSG_ID_MISSION_CURRENT: (mission_current, "MISSION_CURRENT"),
     d.MAVLINK_MSG_ID_HOME_POSITION: (home_position, "HOME_POSITION"),
+    d.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: (gps_global_origin, "GPS_GLOBAL_ORIGIN"),
     d.MAVLINK_MSG_ID_FOLLOW_TARGET: (follow_target, "FOLLOW_TARGET"),
     d.MAVLINK_MSG_ID_USV_ELLIPSE_OBSTACLE: (ellipse_obstacles, "USV_ELLIPSE_OBSTACLE"),
     d.MAVLINK_MSG_ID_AIS_VESSEL: (ais_vessels, "AIS_VESSEL"),
@@ -258,6 +275,8 @@ def default_rates(cfg) -> dict[int, float]:
         d.MAVLINK_MSG_ID_VFR_HUD: st.vfr_hud_hz,
         d.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
         d.MAVLINK_MSG_ID_HOME_POSITION: 0.0,
+        d.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: 0.0,
+        d.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 0.0,
         d.MAVLINK_MSG_ID_FOLLOW_TARGET: cfg.follow_target.rate_hz if cfg.follow_target.enabled else 0.0,
         d.MAVLINK_MSG_ID_USV_ELLIPSE_OBSTACLE: cfg.ellipse.rate_hz if cfg.ellipse.enabled else 0.0,
         d.MAVLINK_MSG_ID_AIS_VESSEL: cfg.ais.rate_hz if cfg.ais.enabled else 0.0,

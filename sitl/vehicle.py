@@ -2,9 +2,13 @@
 
 `handle(msg, now_us, link)` takes one received message and returns what to send back on that
 link: message objects, or message ids for the runner to build from the current snapshot
-(REQUEST_MESSAGE). `actuate(now_us, dt, state)` turns the accepted inputs (RC overrides, exact
-thrust, GUIDED targets, the mission) into propeller force demands once per control period.
-Every bad input is counted in `counters` and otherwise ignored.
+(REQUEST_MESSAGE), or ("all", message) for every link. `observe(state)` tells it where the boat
+is (home follows the boat while disarmed, as Rover's); `actuate(now_us, dt, state)` turns the
+accepted inputs (RC overrides and MANUAL_CONTROL, exact thrust, GUIDED targets, the mission) into
+propeller force demands once per control period, through the mode (`sitl/navigation.py`).
+`take_broadcast()` gives what goes to every link (STATUSTEXT, MISSION_ITEM_REACHED, ids of
+messages to build: MISSION_CURRENT, HEARTBEAT). Every bad input is counted in `counters` and
+otherwise ignored.
 """
 
 from __future__ import annotations
@@ -19,18 +23,24 @@ from usv_companion.mavlink import dialect as d
 from usv_companion.mavlink import messages as mm
 from usv_companion.mavlink.modes import RoverMode, mode_name
 
-from . import guided
-from .mission import MissionStore
+from . import targets
+from .mission import RUNNING, MissionStore
 from .mixer import RoverMixer, esc_command
+from .navigation import Navigator, State
 from .params import ParamError, ParamTable
 
 log = logging.getLogger(__name__)
 
 SYSID, COMPID = 1, 1
-SUPPORTED_MODES = (RoverMode.MANUAL, RoverMode.HOLD, RoverMode.AUTO, RoverMode.GUIDED)
-THRUSTER_COMMANDS = ("RC_CHANNELS_OVERRIDE", "USV_EXACT_THRUST", "SET_POSITION_TARGET_LOCAL_NED")
-GUIDED_TIMEOUT_US = 3_000_000
+SUPPORTED_MODES = (RoverMode.MANUAL, RoverMode.ACRO, RoverMode.STEERING, RoverMode.HOLD, RoverMode.LOITER,
+                   RoverMode.AUTO, RoverMode.RTL, RoverMode.SMART_RTL, RoverMode.GUIDED)
+NOT_ARMABLE = (RoverMode.RTL, RoverMode.SMART_RTL)
+#: messages that advance a lockstep SITL by one control period (a companion's control stream)
+THRUSTER_COMMANDS = ("RC_CHANNELS_OVERRIDE", "USV_EXACT_THRUST", "SET_POSITION_TARGET_LOCAL_NED",
+                     "SET_POSITION_TARGET_GLOBAL_INT")
 FORCE_ARM_MAGIC = 21196
+HOME_MIN_CHANGE_M = 0.5        # Rover's DISTANCE_HOME_MINCHANGE: home follows the boat while disarmed
+MANUAL_AXIS_INVALID = 0x7FFF   # MANUAL_CONTROL: INT16_MAX marks an unused axis
 
 # MAVFTP (FILE_TRANSFER_PROTOCOL payload): opcodes and NAK error codes
 FTP_NAK = 129
@@ -39,25 +49,49 @@ FTP_ERR_UNKNOWN_COMMAND = 7
 
 
 class Vehicle:
-    def __init__(self, params: ParamTable, vessel, home_lat: float, home_lon: float):
+    def __init__(self, params: ParamTable, vessel, home_lat: float, home_lon: float,
+                 home_alt_m: float = 0.0):
         self.params = params
         self.vessel = vessel
-        self.home = (home_lat, home_lon)
+        self.origin = (home_lat, home_lon)          # the local frame's origin (EKF origin)
+        self.home_alt_m = home_alt_m
+        self.home_ne = (0.0, 0.0)                   # home in the local frame
+        self.state = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         self.armed = False
         self.mode = RoverMode(int(params["INITIAL_MODE"])) if int(params["INITIAL_MODE"]) in \
             [int(m) for m in SUPPORTED_MODES] else RoverMode.MANUAL
         self.mixer = RoverMixer(params.__getitem__, lambda: params.version)
-        self.missions = MissionStore()
+        self.missions = MissionStore(self.home_global, lambda: int(params["SIM_MIS_ITEM0"]))
         self.overrides: dict[int, tuple[int, int]] = {}     # channel -> (pwm, t_us)
         self.exact: Optional[tuple[float, float, int]] = None
-        self.guided_target: Optional[guided.Target] = None
         self.servo_pwm = [0] * 8
         self.counters: Counter = Counter()
         self.drop_rate = 0.0
         self.statustext: list[tuple[int, str]] = []
+        self.outbox: list = []                      # to every link: messages, or ids to build
         d_ = vessel.model
         f = vessel.max_forward_n
         self.v_max = (2.0 * f / d_.d1) ** (1.0 / d_.alpha1) if f > 0 else 1.0
+        self.nav = Navigator(params, self.v_max, self.missions, lambda: self.home_ne, self.origin)
+        if self.mode not in (RoverMode.MANUAL, RoverMode.HOLD):
+            self.nav.enter(self.mode, State.of(self.state), False)
+
+    @property
+    def guided_target(self):
+        """The GUIDED target in force (None: none), for inspection."""
+        return self.nav.target or (self.nav.dest if self.nav.sub == "wp" else None)
+
+    def home_global(self) -> tuple[int, int, float]:
+        """Home as (lat degE7, lon degE7, alt m)."""
+        lat, lon = mm.local_to_global(self.origin[0], self.origin[1], *self.home_ne)
+        return int(round(lat * 1e7)), int(round(lon * 1e7)), self.home_alt_m
+
+    def observe(self, state: tuple):
+        """Where the boat is now (north, east, yaw, vn, ve, yaw_rate); home follows it while disarmed."""
+        self.state = tuple(state)
+        if not self.armed and math.hypot(state[0] - self.home_ne[0], state[1] - self.home_ne[1]) >= \
+                HOME_MIN_CHANGE_M:
+            self.home_ne = (state[0], state[1])
 
     # --- helpers ------------------------------------------------------------------------
     def bad(self, kind: str, detail: str = ""):
@@ -173,19 +207,22 @@ class Vehicle:
 
     # modes and arming
     def set_mode(self, number: int) -> int:
-        """MAV_RESULT of a mode change request."""
+        """MAV_RESULT of a mode change request (Rover: the same mode is accepted as it is)."""
         if number not in [int(m) for m in SUPPORTED_MODES]:
             return d.MAV_RESULT_FAILED
         new = RoverMode(number)
-        if new == RoverMode.AUTO and not self.missions.waypoints():
-            self.statustext.append((d.MAV_SEVERITY_WARNING, "No Mission. Can't set AUTO."))
+        if new == self.mode:
+            return d.MAV_RESULT_ACCEPTED
+        reason = self.nav.enter(new, State.of(self.state), self.armed)
+        if reason is not None:
+            self.statustext.append((d.MAV_SEVERITY_NOTICE, reason))
+            self.statustext.append((d.MAV_SEVERITY_WARNING, "Flight mode change failed"))
             return d.MAV_RESULT_FAILED
-        if new != self.mode:
-            log.info("mode %s -> %s", self.mode.name, new.name)
+        log.info("mode %s -> %s", self.mode.name, new.name)
+        self.nav.exit(self.mode)
         self.mode = new
-        self.guided_target = None
-        if new == RoverMode.AUTO:
-            self.missions.current = 1                        # item 0 is home
+        self.outbox.append(d.MAVLINK_MSG_ID_HEARTBEAT)
+        self._take_nav_events()
         return d.MAV_RESULT_ACCEPTED
 
     def arm(self, arm: bool) -> int:
@@ -199,9 +236,14 @@ class Vehicle:
         if (73 in fns) != (74 in fns):
             self.statustext.append((d.MAV_SEVERITY_CRITICAL, "PreArm: check skid steering config"))
             return d.MAV_RESULT_FAILED
+        if self.mode in NOT_ARMABLE and not self.armed:
+            self.statustext.append((d.MAV_SEVERITY_CRITICAL, "PreArm: Mode not armable"))
+            return d.MAV_RESULT_FAILED
         if not self.armed:
             log.info("armed")
             self.statustext.append((d.MAV_SEVERITY_INFO, "Arming motors"))
+            self.home_ne = (self.state[0], self.state[1])
+            self.nav.armed(State.of(self.state))
         self.armed = True
         return d.MAV_RESULT_ACCEPTED
 
@@ -215,19 +257,23 @@ class Vehicle:
 
     # commands
     def _on_command_long(self, msg, now_us, link):
-        return self._command(msg, msg.command, [msg.param1, msg.param2, msg.param3, msg.param4,
-                                                msg.param5, msg.param6, msg.param7], now_us, link)
+        p = [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7]
+        loc = None
+        if math.isfinite(msg.param5) and math.isfinite(msg.param6):
+            loc = (d.MAV_FRAME_GLOBAL_RELATIVE_ALT, int(round(msg.param5 * 1e7)), int(round(msg.param6 * 1e7)))
+        return self._command(msg, msg.command, p, now_us, link, loc)
 
     def _on_command_int(self, msg, now_us, link):
         return self._command(msg, msg.command, [msg.param1, msg.param2, msg.param3, msg.param4,
-                                                float(msg.x), float(msg.y), msg.z], now_us, link)
+                                                float(msg.x), float(msg.y), msg.z], now_us, link,
+                             (msg.frame, msg.x, msg.y))
 
-    def _command(self, msg, cmd: int, p: list, now_us: int, link) -> list:
+    def _command(self, msg, cmd: int, p: list, now_us: int, link, loc=None) -> list:
         peer = self._peer(msg)
         extra: list = []
         result = d.MAV_RESULT_UNSUPPORTED
         try:
-            result, extra = self._run_command(cmd, p, now_us, link)
+            result, extra = self._run_command(cmd, p, now_us, link, loc)
         except (ValueError, OverflowError) as exc:
             self.bad("invalid_field", f"command {cmd}: {exc}")
             result = d.MAV_RESULT_DENIED
@@ -237,7 +283,7 @@ class Vehicle:
         ack = d.MAVLink_command_ack_message(cmd, result, 0, 0, peer[0], peer[1])
         return [ack] + extra
 
-    def _run_command(self, cmd: int, p: list, now_us: int, link) -> tuple[int, list]:
+    def _run_command(self, cmd: int, p: list, now_us: int, link, loc=None) -> tuple[int, list]:
         if cmd == d.MAV_CMD_COMPONENT_ARM_DISARM:
             self._finite(p[0], p[1])
             if p[0] not in (0.0, 1.0):
@@ -268,8 +314,64 @@ class Vehicle:
         if cmd == d.MAV_CMD_GET_HOME_POSITION:
             return d.MAV_RESULT_ACCEPTED, [d.MAVLINK_MSG_ID_HOME_POSITION]
         if cmd == d.MAV_CMD_MISSION_START:
+            self._finite(p[0], p[1])
+            if p[0] != 0 or p[1] != 0:
+                return d.MAV_RESULT_DENIED, []           # first/last item not supported (Rover)
             return self.set_mode(int(RoverMode.AUTO)), []
+        if cmd == d.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            return self.set_mode(int(RoverMode.RTL)), []
+        if cmd == d.MAV_CMD_DO_REPOSITION:
+            return self._reposition(p, loc), []
+        if cmd == d.MAV_CMD_DO_CHANGE_SPEED:
+            self._finite(p[0], p[1])
+            if int(p[0]) in (d.SPEED_TYPE_CLIMB_SPEED, d.SPEED_TYPE_DESCENT_SPEED) or int(p[0]) == 4:
+                return d.MAV_RESULT_DENIED, []
+            ok = self.nav.set_speed(self.mode, p[1])
+            return (d.MAV_RESULT_ACCEPTED if ok else d.MAV_RESULT_FAILED), []
+        if cmd == d.MAV_CMD_DO_SET_MISSION_CURRENT:
+            return self._set_mission_current_cmd(p), []
         return d.MAV_RESULT_UNSUPPORTED, []
+
+    def _reposition(self, p: list, loc) -> int:
+        """MAV_CMD_DO_REPOSITION as Rover: GUIDED to a location (param2 bit 0 may change mode)."""
+        self._finite(p[0], p[1])
+        change_mode = int(p[1]) & d.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
+        if self.mode != RoverMode.GUIDED and not change_mode:
+            return d.MAV_RESULT_DENIED
+        if loc is None or (loc[1] == 0 and loc[2] == 0):
+            return d.MAV_RESULT_DENIED
+        frame, lat, lon = loc
+        if frame not in targets.GLOBAL_FRAMES or not targets.valid_latlon(lat, lon):
+            return d.MAV_RESULT_DENIED
+        if self.mode != RoverMode.GUIDED and self.set_mode(int(RoverMode.GUIDED)) != d.MAV_RESULT_ACCEPTED:
+            return d.MAV_RESULT_FAILED
+        if p[0] > 0 and not self.nav.set_speed(self.mode, p[0]):
+            return d.MAV_RESULT_FAILED
+        n, e = mm.global_to_local(self.origin[0], self.origin[1], lat / 1e7, lon / 1e7)
+        self.nav.guided_location(n, e)
+        return d.MAV_RESULT_ACCEPTED
+
+    def _set_mission_current_cmd(self, p: list) -> int:
+        """MAV_CMD_DO_SET_MISSION_CURRENT: param1 item, param2 = 1 resets and restarts."""
+        self._finite(p[0], p[1])
+        m = self.missions
+        seq = int(p[0])
+        if not 0 <= seq < m.num_commands():
+            return d.MAV_RESULT_DENIED
+        was_running = m.state == RUNNING
+        reset = p[1] == 1.0
+        if reset:
+            m.nav_index, m.nav_loaded = None, False
+        ok, dos = m.set_current(seq)
+        if not ok:
+            return d.MAV_RESULT_FAILED
+        if reset:
+            dos += m.resume()
+        if self.mode == RoverMode.AUTO and (was_running or m.state == RUNNING):
+            self.nav.auto_jumped(dos, State.of(self.state))
+            self._take_nav_events()
+        self.outbox.append(d.MAVLINK_MSG_ID_MISSION_CURRENT)
+        return d.MAV_RESULT_ACCEPTED
 
     def _on_request_data_stream(self, msg, now_us, link):
         hz = msg.req_message_rate if msg.start_stop else 0
@@ -310,11 +412,22 @@ class Vehicle:
 
     def _on_mission_item_int(self, msg, now_us, link):
         self._finite(msg.z)
-        return self.missions.item(self._peer(msg), msg, is_int=True)
+        return self._mission_item(msg, is_int=True)
 
     def _on_mission_item(self, msg, now_us, link):
         self._finite(msg.x, msg.y, msg.z)
-        return self.missions.item(self._peer(msg), msg, is_int=False)
+        return self._mission_item(msg, is_int=False)
+
+    def _mission_item(self, msg, is_int: bool) -> list:
+        out = self.missions.item(self._peer(msg), msg, is_int=is_int)
+        if out and out[0].get_type() == "MISSION_ACK" and out[0].type == d.MAV_MISSION_ACCEPTED:
+            if getattr(msg, "mission_type", 0) == 0:
+                self.statustext.append((d.MAV_SEVERITY_INFO, "Flight plan received"))
+                self.outbox.append(d.MAVLINK_MSG_ID_MISSION_CURRENT)
+            for note in self.missions.notes:
+                self.statustext.append((d.MAV_SEVERITY_WARNING, note))
+            self.missions.notes.clear()
+        return out
 
     def _on_mission_clear_all(self, msg, now_us, link):
         return self.missions.clear(self._peer(msg), msg.mission_type)
@@ -323,9 +436,17 @@ class Vehicle:
         return []
 
     def _on_mission_set_current(self, msg, now_us, link):
-        if 0 <= msg.seq < len(self.missions.items(0)):
-            self.missions.current = msg.seq
-        return [d.MAVLINK_MSG_ID_MISSION_CURRENT]
+        """MISSION_SET_CURRENT: no ack; a MISSION_CURRENT with the requested seq on success (Rover)."""
+        m = self.missions
+        was_running = m.state == RUNNING
+        ok, dos = m.set_current(msg.seq)
+        if self.mode == RoverMode.AUTO and was_running:
+            self.nav.auto_jumped(dos, State.of(self.state))
+            self._take_nav_events()
+        if not ok:
+            return []
+        return [d.MAVLink_mission_current_message(msg.seq, m.total(), m.mavlink_state(),
+                                                  int(self.mode == RoverMode.AUTO))]
 
     # thruster inputs
     def _on_rc_channels_override(self, msg, now_us, link):
@@ -360,36 +481,46 @@ class Vehicle:
         self.exact = (port, stbd, now_us)
         return []
 
+    def _on_manual_control(self, msg, now_us, link):
+        """MANUAL_CONTROL as Rover: y -> the steering channel, z -> the throttle channel, each an
+        RC override of RCn_MIN + (RCn_MAX - RCn_MIN) * (v + 1000) / 2000 (x, r and the buttons are
+        not used by Rover; INT16_MAX releases the channel); only from SYSID_MYGCS, aimed at us."""
+        if msg.get_srcSystem() != int(self.params["SYSID_MYGCS"]):
+            self.counters["manual_control_wrong_sysid"] += 1
+            return []
+        if msg.target != SYSID:
+            self.counters["not_for_us"] += 1
+            return []
+        for value, param in ((msg.y, "RCMAP_ROLL"), (msg.z, "RCMAP_THROTTLE")):
+            if value != MANUAL_AXIS_INVALID and not -1000 <= value <= 1000:
+                raise ValueError(f"MANUAL_CONTROL axis {value} outside -1000..1000")
+        for value, param in ((msg.y, "RCMAP_ROLL"), (msg.z, "RCMAP_THROTTLE")):
+            ch = int(self.params[param])
+            if value == MANUAL_AXIS_INVALID:
+                self.overrides.pop(ch, None)
+                continue
+            lo, hi = self.params[f"RC{ch}_MIN"], self.params[f"RC{ch}_MAX"]
+            self.overrides[ch] = (int(lo + (hi - lo) * (value + 1000) / 2000.0), now_us)
+        return []
+
     def _on_set_position_target_local_ned(self, msg, now_us, link):
         if self.mode != RoverMode.GUIDED:
             self.counters["position_target_wrong_mode"] += 1
             return []
-        m = msg.type_mask
-        use_pos = not m & 0b111
-        use_vel = not m & 0b111000
-        t = guided.Target(t_us=now_us)
-        frame = msg.coordinate_frame
-        if frame not in (d.MAV_FRAME_LOCAL_NED, d.MAV_FRAME_BODY_NED, d.MAV_FRAME_LOCAL_OFFSET_NED,
-                         d.MAV_FRAME_BODY_OFFSET_NED):
-            raise ValueError(f"unsupported frame {frame}")
-        body = frame in (d.MAV_FRAME_BODY_NED, d.MAV_FRAME_BODY_OFFSET_NED)
-        if use_vel:
-            self._finite(msg.vx, msg.vy)
-            if math.hypot(msg.vx, msg.vy) > 50.0:
-                raise ValueError("velocity beyond 50 m/s")
-            t.vn, t.ve, t.body = msg.vx, msg.vy, body
-        elif use_pos:
-            self._finite(msg.x, msg.y)
-            t.north, t.east, t.offset = msg.x, msg.y, frame != d.MAV_FRAME_LOCAL_NED
-        else:
-            t.vn, t.ve = 0.0, 0.0
-        if not m & d.POSITION_TARGET_TYPEMASK_YAW_IGNORE:
-            self._finite(msg.yaw)
-            t.yaw = msg.yaw
-        elif not m & d.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE:
-            self._finite(msg.yaw_rate)
-            t.yaw_rate = msg.yaw_rate
-        self.guided_target = t
+        action = targets.from_local_ned(msg, now_us, self.state)
+        if action is not None:
+            action(self.nav)
+        return []
+
+    def _on_set_position_target_global_int(self, msg, now_us, link):
+        if self.mode != RoverMode.GUIDED:
+            self.counters["position_target_wrong_mode"] += 1
+            return []
+        if targets.acc_refused(msg.type_mask):
+            self.statustext.append((d.MAV_SEVERITY_INFO, "Ignoring SET_POSITION_TARGET_GLOBAL_INT; set ACC_IGNORE in mask"))
+        action = targets.from_global_int(msg, now_us, self.origin, self.nav.default_speed())
+        if action is not None:
+            action(self.nav)
         return []
 
     # --- outputs ------------------------------------------------------------------------
@@ -398,6 +529,7 @@ class Vehicle:
 
         `state` is (north, east, yaw, vn, ve, yaw_rate) of the vessel.
         """
+        self.state = tuple(state)
         rc = lambda ch: self.rc(ch, now_us)  # noqa: E731
         curve = self.vessel.thrusters
         port_servo = int(self.params["SIM_PORT_SERVO"]) - 1
@@ -406,17 +538,22 @@ class Vehicle:
         limit = self._override_time_us()
         if exact is not None and (limit == 0 or (limit is not None and now_us - exact[2] > limit)):
             exact = self.exact = None
+        st = State.of(state)
+        self.nav.record(st, self.mode, self.armed)
+        steer = thr = 0.0
+        if self.mode not in (RoverMode.MANUAL, RoverMode.HOLD):
+            steer, thr = self.nav.update(self.mode, now_us, dt, st, self.mixer.pilot_input(rc))
+            self._take_nav_events()
         if not self.armed or self.mode == RoverMode.HOLD:
             self.mixer.output(self.armed, 0.0, 0.0, dt)
         elif exact is not None and self.mode in (RoverMode.MANUAL, RoverMode.GUIDED):
             self.mixer.output(True, 0.0, 0.0, dt)
             self.mixer.throttle_prev = 0.0
         elif self.mode == RoverMode.MANUAL:
-            st, th = self.mixer.pilot(rc, dt)
-            self.mixer.output(True, st, th, dt)
+            st_, th_ = self.mixer.pilot(rc, dt)
+            self.mixer.output(True, st_, th_, dt)
         else:
-            st, th = self._auto_steer(now_us, state)
-            self.mixer.output(True, st, th, dt)
+            self.mixer.output(True, steer, thr, dt)
         pwm = self.mixer.servo_outputs(self.armed, rc)
         if exact is not None and self.armed and self.mode in (RoverMode.MANUAL, RoverMode.GUIDED):
             port_n = max(-curve.max_reverse_n, min(curve.max_forward_n, exact[0]))
@@ -428,47 +565,30 @@ class Vehicle:
         self.servo_pwm = pwm
         return curve.force(esc_command(pwm[port_servo])), curve.force(esc_command(pwm[stbd_servo]))
 
-    def _auto_steer(self, now_us: int, state: tuple) -> tuple[float, float]:
-        north, east, yaw, vn, ve, r = state
-        p = self.params
-        cruise, radius = p["CRUISE_SPEED"], p["WP_RADIUS"]
-        if self.mode == RoverMode.GUIDED:
-            t = self.guided_target
-            if t is None or now_us - t.t_us > GUIDED_TIMEOUT_US:
-                return 0.0, 0.0
-            tgt = guided.Target(t.vn, t.ve, yaw=t.yaw, yaw_rate=t.yaw_rate, t_us=t.t_us)
-            if t.vn is not None and t.body:
-                c, s = math.cos(yaw), math.sin(yaw)
-                tgt.vn, tgt.ve = t.vn * c - t.ve * s, t.vn * s + t.ve * c
-            elif t.vn is None and t.north is not None:
-                if t.offset:                                 # fix the point on first use
-                    t.north, t.east, t.offset = north + t.north, east + t.east, False
-                tgt.vn, tgt.ve, _ = guided.velocity_to_point(north, east, t.north, t.east, cruise, radius)
-        else:                                                # AUTO: fly the waypoints
-            items = self.missions.items(0)
-            while self.missions.current < len(items) and \
-                    items[self.missions.current]["command"] != d.MAV_CMD_NAV_WAYPOINT:
-                self.missions.current += 1                   # only NAV_WAYPOINT is flown
-            i = self.missions.current
-            if i >= len(items):
-                self.statustext.append((d.MAV_SEVERITY_INFO, "Mission complete"))
-                self.set_mode(int(RoverMode.HOLD))
-                return 0.0, 0.0
-            wp = items[i]
-            if wp["frame"] in (d.MAV_FRAME_LOCAL_NED,):
-                tn, te = wp["x"] / 1e4, wp["y"] / 1e4
-            else:
-                tn, te = mm.global_to_local(self.home[0], self.home[1], wp["x"] / 1e7, wp["y"] / 1e7)
-            tvn, tve, arrived = guided.velocity_to_point(north, east, tn, te, cruise, radius)
-            if arrived:
-                self.missions.current += 1
-                self.statustext.append((d.MAV_SEVERITY_INFO, f"Reached waypoint #{i}"))
-            tgt = guided.Target(tvn, tve)
-        return guided.steer_throttle(tgt, yaw, vn, ve, r, self.v_max, p["ATC_STR_RAT_P"], p["ATC_SPEED_P"])
+    def _take_nav_events(self):
+        for ev in self.nav.events:
+            kind = ev[0]
+            if kind == "text":
+                self.statustext.append((ev[1], ev[2]))
+            elif kind == "reached":
+                self.outbox.append(d.MAVLink_mission_item_reached_message(ev[1]))
+            elif kind == "mission_current":
+                if d.MAVLINK_MSG_ID_MISSION_CURRENT not in self.outbox:
+                    self.outbox.append(d.MAVLINK_MSG_ID_MISSION_CURRENT)
+        modes = [ev[1] for ev in self.nav.events if ev[0] == "mode"]
+        self.nav.events.clear()
+        for number in modes:
+            self.set_mode(number)
 
     def take_statustext(self) -> list:
         out = [self.text(sev, s) for sev, s in self.statustext]
         self.statustext.clear()
+        return out
+
+    def take_broadcast(self) -> list:
+        """What goes to every link now: STATUSTEXT and other messages, and ids to build."""
+        out = self.take_statustext() + self.outbox
+        self.outbox = []
         return out
 
     def describe(self) -> str:

@@ -198,7 +198,9 @@ def _upload(v, link, items):
     return out
 
 
-def test_auto_mode_flies_the_mission_then_holds():
+def test_auto_mode_flies_the_mission_then_holds_in_auto():
+    """Rover: item 0 is home (the uploaded one is dropped); at the end "Mission Complete", the
+    mission state is COMPLETE and the boat stays in AUTO (MIS_DONE_BEHAVE 0: hold)."""
     sc = load_scenario(CASE1)
     w = World(sc, sitl_config(sc), 0)
     v = Vehicle(ParamTable(), w.vessel, -35.0, 149.0)
@@ -211,9 +213,10 @@ def test_auto_mode_flies_the_mission_then_holds():
         vn, ve = w.ground_velocity()
         port, stbd = v.actuate(w.t_us, 0.01, (n, e, yaw, vn, ve, w.plant.state[5]))
         w.advance(port, stbd)
-        if v.mode != 10:
+        if v.missions.state == "complete":
             break
-    assert v.mode == 4                                      # HOLD at the end of the mission
+    assert v.mode == 10 and v.missions.mavlink_state() == d.MISSION_STATE_COMPLETE
+    assert (d.MAV_SEVERITY_NOTICE, "Mission Complete") in v.statustext
     n, e, _ = w.plant.pose
     assert math.hypot(n - 3.0, e - 2.0) < 1.0
 

@@ -96,7 +96,7 @@ def test_requests_clients_make_on_connect(sim):
     for mt in (0, 1, 2):
         sim.conn.mav.mission_request_list_send(1, 1, mt)
         m = sim.wait("MISSION_COUNT", lambda m, mt=mt: m.mission_type == mt)
-        assert m.count == 0
+        assert m.count == (1 if mt == 0 else 0)                  # Rover: the mission's item 0 is home
     sim.conn.mav.timesync_send(0, 12345)
     assert sim.wait("TIMESYNC", lambda m: m.ts1 == 12345).tc1 >= 0
     sim.conn.mav.file_transfer_protocol_send(0, 1, 1, [0] * 251)
