@@ -26,6 +26,9 @@ class Breadcrumbs:
         """Record the position if it is far enough from the last point; True if recorded."""
         if not self.active or capacity <= 0:
             return False
+        if not self.points:                      # used up by SMART_RTL: start again here
+            self.points.append((north, east))
+            return True
         last = self.points[-1]
         if math.hypot(north - last[0], east - last[1]) < max(accuracy_m, 1e-3):
             return False

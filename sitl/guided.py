@@ -49,9 +49,11 @@ def rate_steering(rate_d: float, yaw_rate: float, rate_p: float) -> float:
     return _clip(rate_d / MAX_TURN_RATE * 0.5 + rate_p * (rate_d - yaw_rate))
 
 
-def speed_throttle(want: float, forward: float, v_max: float, speed_p: float) -> float:
-    """Throttle for a forward speed: feed-forward by the vessel's top speed plus a P term."""
-    return _clip(want / max(v_max, 1e-3) + speed_p * (want - forward))
+def speed_throttle(want: float, forward: float, v_max: float, speed_p: float, alpha: float = 1.0) -> float:
+    """Throttle for a forward speed: the feed-forward of a hull whose drag grows as speed**alpha
+    (top speed v_max at full throttle) plus a P term."""
+    ff = math.copysign((abs(want) / max(v_max, 1e-3)) ** alpha, want) if want else 0.0
+    return _clip(ff + speed_p * (want - forward))
 
 
 def steer_throttle(target: Target, yaw: float, vn: float, ve: float, yaw_rate: float,
@@ -86,7 +88,7 @@ def steer_throttle(target: Target, yaw: float, vn: float, ve: float, yaw_rate: f
 
 def heading_speed(heading: float, speed: float, yaw: float, vn: float, ve: float, yaw_rate: float,
                   v_max: float, rate_p: float, speed_p: float,
-                  turn_first: bool = True) -> tuple[float, float]:
+                  turn_first: bool = True, alpha: float = 1.0) -> tuple[float, float]:
     """(steering, throttle): bow toward `heading`, forward speed toward `speed` (m/s, < 0 astern).
 
     With `turn_first` the speed is scaled by the cosine of the heading error (none beyond 90°),
@@ -95,14 +97,14 @@ def heading_speed(heading: float, speed: float, yaw: float, vn: float, ve: float
     rate_d = max(-MAX_TURN_RATE, min(MAX_TURN_RATE, HEADING_GAIN * err))
     want = speed * max(math.cos(err), 0.0) if turn_first else speed
     return (rate_steering(rate_d, yaw_rate, rate_p),
-            speed_throttle(want, forward_speed(yaw, vn, ve), v_max, speed_p))
+            speed_throttle(want, forward_speed(yaw, vn, ve), v_max, speed_p, alpha))
 
 
 def rate_speed(rate: float, speed: float, yaw: float, vn: float, ve: float, yaw_rate: float,
-               v_max: float, rate_p: float, speed_p: float) -> tuple[float, float]:
+               v_max: float, rate_p: float, speed_p: float, alpha: float = 1.0) -> tuple[float, float]:
     """(steering, throttle) for a turn rate (rad/s, clockwise positive) and a forward speed."""
     return (rate_steering(rate, yaw_rate, rate_p),
-            speed_throttle(speed, forward_speed(yaw, vn, ve), v_max, speed_p))
+            speed_throttle(speed, forward_speed(yaw, vn, ve), v_max, speed_p, alpha))
 
 
 def to_point(north: float, east: float, tn: float, te: float, speed_max: float,

@@ -75,9 +75,10 @@ class Loiter:
 
 class Navigator:
     def __init__(self, params, v_max: float, missions: MissionStore,
-                 home: Callable[[], tuple[float, float]], origin: tuple[float, float]):
+                 home: Callable[[], tuple[float, float]], origin: tuple[float, float], alpha: float = 1.0):
         self.p = params
         self.v_max = v_max
+        self.alpha = alpha                    # the hull's surge drag exponent (speed feed-forward)
         self.missions = missions
         self.home = home                      # home in local NED (north, east)
         self.origin = origin                  # lat, lon of the local origin
@@ -91,6 +92,7 @@ class Navigator:
         self.notify = False
         self.target: dict = {}                # GUIDED heading/rate/velocity target
         self.pilot_speed = 0.0                # ACRO/STEERING desired speed (slewed)
+        self.rate_i = 0.0                     # turn-rate loop integrator
         self.auto_waiting = False
         self.auto_version = -1
         self.hold_s = 0.0                     # AUTO: hold time of the current waypoint
@@ -132,11 +134,18 @@ class Navigator:
 
     def _drive(self, heading: float, speed: float, st: State, turn_first: bool = True):
         return guided.heading_speed(heading, speed, st.yaw, st.vn, st.ve, st.yaw_rate, self.v_max,
-                                    self.p["ATC_STR_RAT_P"], self.p["ATC_SPEED_P"], turn_first)
+                                    self.p["ATC_STR_RAT_P"], self.p["ATC_SPEED_P"], turn_first, self.alpha)
 
-    def _rate(self, rate: float, speed: float, st: State):
-        return guided.rate_speed(rate, speed, st.yaw, st.vn, st.ve, st.yaw_rate, self.v_max,
-                                 self.p["ATC_STR_RAT_P"], self.p["ATC_SPEED_P"])
+    def _rate(self, rate: float, speed: float, st: State, dt: float = 0.0):
+        """Turn rate and speed; with `dt` the rate loop integrates its error (ATC_STR_RAT_I),
+        which a hull that keeps turning by itself (the Munk moment) needs to hold a rate."""
+        steer, thr = guided.rate_speed(rate, speed, st.yaw, st.vn, st.ve, st.yaw_rate, self.v_max,
+                                       self.p["ATC_STR_RAT_P"], self.p["ATC_SPEED_P"], self.alpha)
+        if dt > 0:
+            imax = self.p["ATC_STR_RAT_IMAX"]
+            self.rate_i = min(max(self.rate_i + self.p["ATC_STR_RAT_I"] * (rate - st.yaw_rate) * dt, -imax), imax)
+            steer = min(max(steer + self.rate_i, -1.0), 1.0)
+        return steer, thr
 
     def _stop(self, st: State):
         return self._rate(0.0, 0.0, st)
@@ -189,6 +198,7 @@ class Navigator:
             return "SmartRTL unavailable"
         self.target, self.dest, self.reached, self.loiter = {}, None, False, None
         self.speed_max = self.default_speed()
+        self.rate_i = 0.0
         if mode == RoverMode.LOITER:
             self.start_loiter(st)
         elif mode == RoverMode.GUIDED:
@@ -256,18 +266,18 @@ class Navigator:
 
     def _acro(self, dt: float, st: State, pilot) -> tuple[float, float]:
         steer, speed = self._pilot_speed(dt, pilot)
-        return self._rate(steer * math.radians(self.p["ACRO_TURN_RATE"]), speed, st)
+        return self._rate(steer * math.radians(self.p["ACRO_TURN_RATE"]), speed, st, dt)
 
     def _steering(self, dt: float, st: State, pilot) -> tuple[float, float]:
         steer, speed = self._pilot_speed(dt, pilot)
         if speed == 0.0:                                       # skid steering: pivot
-            return self._rate(steer * math.radians(self.p["ACRO_TURN_RATE"]), 0.0, st)
+            return self._rate(steer * math.radians(self.p["ACRO_TURN_RATE"]), 0.0, st, dt)
         fwd = st.forward
         max_lat = fwd * fwd / max(self.p["TURN_RADIUS"], 0.1)
         max_lat = min(max(max_lat, 0.1), self.p["ATC_TURN_MAX_G"] * GRAVITY)
         lat = max_lat * steer * (-1.0 if speed < 0 else 1.0)
         v = fwd if abs(fwd) >= STEER_SPEED_MIN else math.copysign(STEER_SPEED_MIN, fwd if fwd != 0 else 1.0)
-        return self._rate(lat / v, speed, st)
+        return self._rate(lat / v, speed, st, dt)
 
     # GUIDED
     def guided_location(self, north: float, east: float) -> bool:
@@ -279,6 +289,8 @@ class Navigator:
         self.sub, self.target = "heading", {"heading": heading, "speed": speed, "t_us": now_us}
 
     def guided_rate_speed(self, rate: float, speed: float, now_us: int):
+        if self.sub != "rate":
+            self.rate_i = 0.0
         self.sub, self.target = "rate", {"rate": rate, "speed": speed, "t_us": now_us}
 
     def guided_velocity(self, target: guided.Target):
@@ -303,7 +315,7 @@ class Navigator:
         if self.sub == "heading":
             return self._drive(self.target["heading"], self.target["speed"], st)
         if self.sub == "rate":
-            return self._rate(self.target["rate"], self.target["speed"], st)
+            return self._rate(self.target["rate"], self.target["speed"], st, dt)
         if self.sub == "velocity":
             t = self.target["target"]
             tgt = guided.Target(t.vn, t.ve, yaw=t.yaw, yaw_rate=t.yaw_rate, t_us=t.t_us)

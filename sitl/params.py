@@ -96,6 +96,8 @@ def default_params() -> list[Param]:
         Param("SRTL_ACCURACY", 0.5, REAL, 0.0, 10.0, doc="m between the points SMART_RTL retraces"),
         Param("SRTL_POINTS", 300, INT16, 0, 500, doc="points SMART_RTL can store (0 disables SMART_RTL)"),
         Param("ATC_STR_RAT_P", 0.6, REAL, 0.0, 10.0, doc="GUIDED/AUTO turn-rate gain (per rad/s)"),
+        Param("ATC_STR_RAT_I", 2.0, REAL, 0.0, 10.0, doc="turn-rate loop integral gain (ACRO, STEERING, rate targets)"),
+        Param("ATC_STR_RAT_IMAX", 0.5, REAL, 0.0, 1.0, doc="turn-rate loop integrator limit"),
         Param("ATC_SPEED_P", 1.0, REAL, 0.0, 10.0, doc="GUIDED/AUTO speed gain (per m/s)"),
         Param("PRX1_TYPE", 0, INT8, 0, 20),
         *_rc_params(),

@@ -69,10 +69,11 @@ class Vehicle:
         self.drop_rate = 0.0
         self.statustext: list[tuple[int, str]] = []
         self.outbox: list = []                      # to every link: messages, or ids to build
+        self._text_id = 0
         d_ = vessel.model
         f = vessel.max_forward_n
         self.v_max = (2.0 * f / d_.d1) ** (1.0 / d_.alpha1) if f > 0 else 1.0
-        self.nav = Navigator(params, self.v_max, self.missions, lambda: self.home_ne, self.origin)
+        self.nav = Navigator(params, self.v_max, self.missions, lambda: self.home_ne, self.origin, d_.alpha1)
         if self.mode not in (RoverMode.MANUAL, RoverMode.HOLD):
             self.nav.enter(self.mode, State.of(self.state), False)
 
@@ -99,8 +100,15 @@ class Vehicle:
         if self.counters[kind] <= 5 or self.counters[kind] % 1000 == 0:
             log.warning("ignored input (%s #%d)%s", kind, self.counters[kind], f": {detail}" if detail else "")
 
-    def text(self, severity: int, s: str) -> d.MAVLink_statustext_message:
-        return d.MAVLink_statustext_message(severity, s[:50].encode(), 0, 0)
+    def text(self, severity: int, s: str) -> list:
+        """STATUSTEXT: up to 50 characters in one message, longer texts in chunks sharing an id
+        (MAVLink 2 `id` / `chunk_seq`, as ArduPilot sends them)."""
+        raw = s.encode()
+        if len(raw) <= 50:
+            return [d.MAVLink_statustext_message(severity, raw, 0, 0)]
+        self._text_id = self._text_id % 65535 + 1
+        return [d.MAVLink_statustext_message(severity, raw[i:i + 50], self._text_id, k)
+                for k, i in enumerate(range(0, len(raw), 50))]
 
     def _override_time_us(self) -> Optional[int]:
         t = self.params["RC_OVERRIDE_TIME"]
@@ -333,8 +341,9 @@ class Vehicle:
         return d.MAV_RESULT_UNSUPPORTED, []
 
     def _reposition(self, p: list, loc) -> int:
-        """MAV_CMD_DO_REPOSITION as Rover: GUIDED to a location (param2 bit 0 may change mode)."""
-        self._finite(p[0], p[1])
+        """MAV_CMD_DO_REPOSITION as Rover: GUIDED to a location (param2 bit 0 may change mode;
+        param1 > 0 a speed; NaN, as clients send for "unset", is no speed)."""
+        self._finite(p[1])
         change_mode = int(p[1]) & d.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
         if self.mode != RoverMode.GUIDED and not change_mode:
             return d.MAV_RESULT_DENIED
@@ -581,7 +590,7 @@ class Vehicle:
             self.set_mode(number)
 
     def take_statustext(self) -> list:
-        out = [self.text(sev, s) for sev, s in self.statustext]
+        out = [m for sev, s in self.statustext for m in self.text(sev, s)]
         self.statustext.clear()
         return out
 

@@ -13,6 +13,7 @@ from collections import defaultdict
 from pathlib import Path
 
 from sitl.testing import ROOT, SitlProcess
+from sitl.vehicle import THRUSTER_COMMANDS
 from usv_companion.mavlink import dialect as d
 from usv_companion.mavlink import messages as mm
 
@@ -53,15 +54,27 @@ class Gcs:
         self.sim = sim
         self.mav = sim.conn.mav
         self.seen: dict[str, list] = defaultdict(list)
-        self.t_ms = 0
+        self.t_ms = 0                       # simulated time of the last pose read
+        self.steps = 0                      # thruster commands sent: each is one period
         sim.conn.message_hooks.append(self._hook)
         sim.connect()
+        for mid in (d.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, d.MAVLINK_MSG_ID_ODOMETRY):   # fewer datagrams
+            assert self.command(d.MAV_CMD_SET_MESSAGE_INTERVAL, mid, -1) == d.MAV_RESULT_ACCEPTED
 
     def _hook(self, conn, m):
         if m.get_srcSystem() == 1:
             self.seen[m.get_type()].append(m)
 
     # --- time ---------------------------------------------------------------------------
+    def send(self, msg):
+        """Send a message; a thruster command steps the lockstep world by one period."""
+        self.sim.send(msg)
+        if msg.get_type() in THRUSTER_COMMANDS:
+            self.steps += 1
+
+    def rc(self, channels: dict[int, int]):
+        self.send(mm.rc_override(channels, 1, 1))
+
     def run(self, seconds: float, until=None, batch: int = 25) -> bool:
         """Step `seconds` of simulated time (or until `until()` holds); True if it held."""
         steps = int(round(seconds * 1000 / PERIOD_MS))
@@ -69,9 +82,9 @@ class Gcs:
         while done < steps:
             k = min(batch, steps - done)
             for _ in range(k):
-                self.sim.send(STEP)
+                self.send(STEP)
             done += k
-            target = self.t_ms + k * PERIOD_MS
+            target = self.steps * PERIOD_MS
             self.t_ms = self.sim.wait("LOCAL_POSITION_NED", lambda m: m.time_boot_ms >= target,
                                       timeout=10).time_boot_ms
             if until is not None and until():
@@ -118,7 +131,7 @@ class Gcs:
 
     def param(self, name: str, value: float):
         self.mav.param_set_send(1, 1, name.encode(), value, d.MAV_PARAM_TYPE_REAL32)
-        self.sim.wait("PARAM_VALUE", lambda m: m.param_id == name and m.param_value == value)
+        self.sim.wait("PARAM_VALUE", lambda m: m.param_id == name and abs(m.param_value - value) < 1e-6)
 
     def upload(self, points: list[tuple[float, float]], home_item: bool = True,
                command: int = d.MAV_CMD_NAV_WAYPOINT, mavsdk_current: bool = False) -> int:

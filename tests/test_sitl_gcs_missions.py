@@ -112,7 +112,7 @@ def test_item_0_is_home_on_download_and_an_uploaded_item_0_is_dropped(gcs):
     gcs.set_mode(MANUAL)
     gcs.command(d.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     for _ in range(4):
-        gcs.sim.rc({1: 1500, 3: 1800})
+        gcs.rc({1: 1500, 3: 1800})
         gcs.run(1.0)
     gcs.command(d.MAV_CMD_COMPONENT_ARM_DISARM, 0)
     gcs.run(3.0)
