@@ -85,7 +85,7 @@ class Lockstep:
             return 1 << 30
         if self._idle_anchor is None:
             self._idle_anchor, self._idle_periods = self.last_command + self.timeout_s, 0
-        target = int((now - self._idle_anchor) * self.idle_speedup * 1e6 / self.period_us) + 1
+        target = int((now - self._idle_anchor) * self.idle_speedup * 1e6 / self.period_us + 1e-6) + 1
         if (target - self._idle_periods) * self.period_us > self.max_lag_s * self.idle_speedup * 1e6:
             self._idle_anchor, self._idle_periods = now, 0          # re-anchor: no catch-up burst
             return 1

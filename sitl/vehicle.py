@@ -42,6 +42,23 @@ FORCE_ARM_MAGIC = 21196
 HOME_MIN_CHANGE_M = 0.5        # Rover's DISTANCE_HOME_MINCHANGE: home follows the boat while disarmed
 MANUAL_AXIS_INVALID = 0x7FFF   # MANUAL_CONTROL: INT16_MAX marks an unused axis
 
+#: the commands the vehicle carries out (COMMAND_LONG or COMMAND_INT) -> `Vehicle._cmd_<name>`;
+#: every other command is answered MAV_RESULT_UNSUPPORTED
+COMMANDS = {
+    d.MAV_CMD_COMPONENT_ARM_DISARM: "arm",
+    d.MAV_CMD_DO_SET_MODE: "set_mode",
+    d.MAV_CMD_SET_MESSAGE_INTERVAL: "set_message_interval",
+    d.MAV_CMD_GET_MESSAGE_INTERVAL: "get_message_interval",
+    d.MAV_CMD_REQUEST_MESSAGE: "request_message",
+    d.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: "capabilities",
+    d.MAV_CMD_GET_HOME_POSITION: "home",
+    d.MAV_CMD_MISSION_START: "mission_start",
+    d.MAV_CMD_NAV_RETURN_TO_LAUNCH: "rtl",
+    d.MAV_CMD_DO_REPOSITION: "reposition",
+    d.MAV_CMD_DO_CHANGE_SPEED: "change_speed",
+    d.MAV_CMD_DO_SET_MISSION_CURRENT: "set_mission_current",
+}
+
 # MAVFTP (FILE_TRANSFER_PROTOCOL payload): opcodes and NAK error codes
 FTP_NAK = 129
 FTP_ERR_FILE_NOT_FOUND = 10
@@ -292,53 +309,68 @@ class Vehicle:
         return [ack] + extra
 
     def _run_command(self, cmd: int, p: list, now_us: int, link, loc=None) -> tuple[int, list]:
-        if cmd == d.MAV_CMD_COMPONENT_ARM_DISARM:
-            self._finite(p[0], p[1])
-            if p[0] not in (0.0, 1.0):
-                raise ValueError(f"arm param1 {p[0]}")
-            return self.arm(p[0] == 1.0), []
-        if cmd == d.MAV_CMD_DO_SET_MODE:
-            self._finite(p[0], p[1])
-            if not int(p[0]) & d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-                return d.MAV_RESULT_UNSUPPORTED, []
-            return self.set_mode(int(p[1])), []
-        if cmd == d.MAV_CMD_SET_MESSAGE_INTERVAL:
-            self._finite(p[0], p[1])
-            ok = link.schedule.set_interval(int(p[0]), int(p[1]), now_us)
-            return (d.MAV_RESULT_ACCEPTED if ok else d.MAV_RESULT_DENIED), []
-        if cmd == d.MAV_CMD_GET_MESSAGE_INTERVAL:
-            self._finite(p[0])
-            mid = int(p[0])
-            iv = link.schedule.interval_us.get(mid, 0)
-            return d.MAV_RESULT_ACCEPTED, [d.MAVLink_message_interval_message(mid, iv)]
-        if cmd == d.MAV_CMD_REQUEST_MESSAGE:
-            self._finite(p[0])
-            mid = int(p[0])
-            if not link.schedule.streamable(mid):
-                return d.MAV_RESULT_DENIED, []
-            return d.MAV_RESULT_ACCEPTED, [mid]
-        if cmd == d.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-            return d.MAV_RESULT_ACCEPTED, [d.MAVLINK_MSG_ID_AUTOPILOT_VERSION]
-        if cmd == d.MAV_CMD_GET_HOME_POSITION:
-            return d.MAV_RESULT_ACCEPTED, [d.MAVLINK_MSG_ID_HOME_POSITION]
-        if cmd == d.MAV_CMD_MISSION_START:
-            self._finite(p[0], p[1])
-            if p[0] != 0 or p[1] != 0:
-                return d.MAV_RESULT_DENIED, []           # first/last item not supported (Rover)
-            return self.set_mode(int(RoverMode.AUTO)), []
-        if cmd == d.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            return self.set_mode(int(RoverMode.RTL)), []
-        if cmd == d.MAV_CMD_DO_REPOSITION:
-            return self._reposition(p, loc), []
-        if cmd == d.MAV_CMD_DO_CHANGE_SPEED:
-            self._finite(p[0], p[1])
-            if int(p[0]) in (d.SPEED_TYPE_CLIMB_SPEED, d.SPEED_TYPE_DESCENT_SPEED) or int(p[0]) == 4:
-                return d.MAV_RESULT_DENIED, []
-            ok = self.nav.set_speed(self.mode, p[1])
-            return (d.MAV_RESULT_ACCEPTED if ok else d.MAV_RESULT_FAILED), []
-        if cmd == d.MAV_CMD_DO_SET_MISSION_CURRENT:
-            return self._set_mission_current_cmd(p), []
-        return d.MAV_RESULT_UNSUPPORTED, []
+        name = COMMANDS.get(cmd)
+        if name is None:
+            return d.MAV_RESULT_UNSUPPORTED, []
+        return getattr(self, "_cmd_" + name)(p, now_us, link, loc)
+
+    def _cmd_arm(self, p, now_us, link, loc):
+        self._finite(p[0], p[1])
+        if p[0] not in (0.0, 1.0):
+            raise ValueError(f"arm param1 {p[0]}")
+        return self.arm(p[0] == 1.0), []
+
+    def _cmd_set_mode(self, p, now_us, link, loc):
+        self._finite(p[0], p[1])
+        if not int(p[0]) & d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return d.MAV_RESULT_UNSUPPORTED, []
+        return self.set_mode(int(p[1])), []
+
+    def _cmd_set_message_interval(self, p, now_us, link, loc):
+        self._finite(p[0], p[1])
+        ok = link.schedule.set_interval(int(p[0]), int(p[1]), now_us)
+        return (d.MAV_RESULT_ACCEPTED if ok else d.MAV_RESULT_DENIED), []
+
+    def _cmd_get_message_interval(self, p, now_us, link, loc):
+        self._finite(p[0])
+        mid = int(p[0])
+        iv = link.schedule.interval_us.get(mid, 0)
+        return d.MAV_RESULT_ACCEPTED, [d.MAVLink_message_interval_message(mid, iv)]
+
+    def _cmd_request_message(self, p, now_us, link, loc):
+        self._finite(p[0])
+        mid = int(p[0])
+        if not link.schedule.streamable(mid):
+            return d.MAV_RESULT_DENIED, []
+        return d.MAV_RESULT_ACCEPTED, [mid]
+
+    def _cmd_capabilities(self, p, now_us, link, loc):
+        return d.MAV_RESULT_ACCEPTED, [d.MAVLINK_MSG_ID_AUTOPILOT_VERSION]
+
+    def _cmd_home(self, p, now_us, link, loc):
+        return d.MAV_RESULT_ACCEPTED, [d.MAVLINK_MSG_ID_HOME_POSITION]
+
+    def _cmd_mission_start(self, p, now_us, link, loc):
+        self._finite(p[0], p[1])
+        if p[0] != 0 or p[1] != 0:
+            return d.MAV_RESULT_DENIED, []           # first/last item not supported (Rover)
+        return self.set_mode(int(RoverMode.AUTO)), []
+
+    def _cmd_rtl(self, p, now_us, link, loc):
+        return self.set_mode(int(RoverMode.RTL)), []
+
+    def _cmd_reposition(self, p, now_us, link, loc):
+        return self._reposition(p, loc), []
+
+    def _cmd_change_speed(self, p, now_us, link, loc):
+        self._finite(p[0], p[1])
+        if int(p[0]) in (d.SPEED_TYPE_CLIMB_SPEED, d.SPEED_TYPE_DESCENT_SPEED) or int(p[0]) == 4:
+            return d.MAV_RESULT_DENIED, []
+        ok = self.nav.set_speed(self.mode, p[1])
+        return (d.MAV_RESULT_ACCEPTED if ok else d.MAV_RESULT_FAILED), []
+
+    def _cmd_set_mission_current(self, p, now_us, link, loc):
+        return self._set_mission_current_cmd(p), []
 
     def _reposition(self, p: list, loc) -> int:
         """MAV_CMD_DO_REPOSITION as Rover: GUIDED to a location (param2 bit 0 may change mode;

@@ -46,6 +46,10 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("log", help="the .jsonl decision log of a run")
     pl.add_argument("--truth", help="SITL truth JSON of the same run (true path)")
     pl.add_argument("-o", "--output", help="PNG path (default: beside the log)")
+
+    lg = sub.add_parser("logdump", add_help=False,
+                        help="pymavlink's mavlogdump with the project dialect (USV_* messages decoded)")
+    lg.add_argument("mavlogdump_args", nargs=argparse.REMAINDER, help="LOG and mavlogdump's options")
     return p
 
 
@@ -62,6 +66,9 @@ def main(argv=None) -> int:
             return _demo(args)
         if args.command == "plot":
             return _plot(args)
+        if args.command == "logdump":
+            from .mavlink.logdump import main as logdump
+            return logdump(args.mavlogdump_args)
     except ConfigError as exc:
         print(f"usv-companion: bad input: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
