@@ -105,14 +105,21 @@ class MissionStore:
             return [d.MAVLink_mission_ack_message(peer[0], peer[1], d.MAV_MISSION_UNSUPPORTED, mt)]
         return [d.MAVLink_mission_count_message(peer[0], peer[1], self._count(mt), mt)]
 
-    def request_item(self, peer: tuple[int, int], seq: int, mt: int) -> list:
+    def request_item(self, peer: tuple[int, int], seq: int, mt: int, as_int: bool = True) -> list:
+        """MISSION_ITEM_INT for MISSION_REQUEST_INT; MISSION_ITEM (degrees as floats) for the
+        deprecated MISSION_REQUEST, as ArduPilot answers it."""
         it = self._wire_item(mt, seq) if self._valid_type(mt) else None
         if it is None:
             return [d.MAVLink_mission_ack_message(peer[0], peer[1], d.MAV_MISSION_INVALID_SEQUENCE, mt)]
         current = int(mt == 0 and self.nav_index is not None and seq == self.nav_index)
-        return [d.MAVLink_mission_item_int_message(peer[0], peer[1], seq, it["frame"], it["command"],
-                                                   current, it["autocontinue"], *it["params"],
-                                                   it["x"], it["y"], it["z"], mt)]
+        if as_int:
+            return [d.MAVLink_mission_item_int_message(peer[0], peer[1], seq, it["frame"], it["command"],
+                                                       current, it["autocontinue"], *it["params"],
+                                                       it["x"], it["y"], it["z"], mt)]
+        scale = 1e4 if it["frame"] in (d.MAV_FRAME_LOCAL_NED, d.MAV_FRAME_LOCAL_ENU) else 1e7
+        return [d.MAVLink_mission_item_message(peer[0], peer[1], seq, it["frame"], it["command"], current,
+                                               it["autocontinue"], *it["params"], it["x"] / scale,
+                                               it["y"] / scale, it["z"], mt)]
 
     def start_upload(self, peer: tuple[int, int], count: int, mt: int) -> list:
         if not self._valid_type(mt):

@@ -446,7 +446,7 @@ class Vehicle:
         return self.missions.request_item(self._peer(msg), msg.seq, msg.mission_type)
 
     def _on_mission_request(self, msg, now_us, link):
-        return self.missions.request_item(self._peer(msg), msg.seq, msg.mission_type)
+        return self.missions.request_item(self._peer(msg), msg.seq, msg.mission_type, as_int=False)
 
     def _on_mission_count(self, msg, now_us, link):
         return self.missions.start_upload(self._peer(msg), msg.count, msg.mission_type)
