@@ -415,7 +415,9 @@ class Navigator:
             else:
                 tn, te = self.local(it["x"], it["y"])
             self.set_destination(tn, te)
-            self.hold_s = max(float(it["params"][0]), 0.0) if cmd != d.MAV_CMD_NAV_LOITER_UNLIM else 0.0
+            hold = float(it["params"][0])                 # whole seconds, as Rover's uint16 p1
+            self.hold_s = float(int(hold)) if cmd != d.MAV_CMD_NAV_LOITER_UNLIM and math.isfinite(hold) \
+                and hold >= 1 else 0.0
             self.sub, self.loiter = "wp", None
         elif cmd == d.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             self.set_destination(*self.home())

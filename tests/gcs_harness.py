@@ -147,9 +147,10 @@ class Gcs:
             n, e, cmd = items[m.seq]
             lat, lon = latlon_e7(n, e)
             current = int(mavsdk_current and m.seq == 0)
+            # MAVSDK's waypoint: param1 hold 0.5 s (not fly-through), param2 acceptance 1 m, yaw NaN
+            p1, p2, p4 = (0.5, 1.0, float("nan")) if mavsdk_current else (0.0, 0.0, 0.0)
             self.mav.mission_item_int_send(1, 1, m.seq, d.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, cmd, current, 1,
-                                           0, 0, 0, float("nan") if mavsdk_current else 0,
-                                           lat, lon, 0.0, 0)
+                                           p1, p2, 0, p4, lat, lon, 0.0, 0)
 
     def download(self) -> list:
         self.mav.mission_request_list_send(1, 1, 0)

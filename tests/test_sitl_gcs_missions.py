@@ -151,3 +151,4 @@ def test_mavsdk_style_mission_with_sim_mis_item0_visits_all_three_and_finishes(t
         assert gcs.reached() == [0, 1, 2]
         for wp in (A, B, C):
             assert gcs.closest_approach(*wp) <= 0.5
+        assert "Reached waypoint #0" in gcs.texts()              # a 0.5 s hold is 0 s to Rover
