@@ -94,11 +94,6 @@ class Vehicle:
         if self.mode not in (RoverMode.MANUAL, RoverMode.HOLD):
             self.nav.enter(self.mode, State.of(self.state), False)
 
-    @property
-    def guided_target(self):
-        """The GUIDED target in force (None: none), for inspection."""
-        return self.nav.target or (self.nav.dest if self.nav.sub == "wp" else None)
-
     def home_global(self) -> tuple[int, int, float]:
         """Home as (lat degE7, lon degE7, alt m)."""
         lat, lon = mm.local_to_global(self.origin[0], self.origin[1], *self.home_ne)
