@@ -282,7 +282,7 @@ class Navigator:
     # GUIDED
     def guided_location(self, north: float, east: float) -> bool:
         self.set_destination(north, east)
-        self.sub, self.notify, self.target = "wp", True, {}
+        self.sub, self.target = "wp", {}
         return True
 
     def guided_heading_speed(self, heading: float, speed: float, now_us: int):
@@ -307,11 +307,9 @@ class Navigator:
                 out = self._navigate(st)
                 if not self.reached:
                     return out
-            if self.notify:
-                self.notify = False
-                self.events.append(("reached", 0))
-                self.start_loiter(st)
-            return self._loiter(dt, st) if self.loiter else self._stop(st)
+            self.events.append(("reached", 0))                 # as Rover: item 0, then loiter
+            self.sub = "loiter"
+            self.start_loiter(st)
         if self.sub == "heading":
             return self._drive(self.target["heading"], self.target["speed"], st)
         if self.sub == "rate":
