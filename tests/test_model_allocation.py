@@ -23,7 +23,7 @@ def test_port_propeller_turns_the_bow_to_starboard_in_ned():
     assert body_accelerations(PAPER_MODEL, 0.0, 0.0, 0.0, f, T)[2] > 0   # yaw rate grows: clockwise
 
 
-def test_allocation_respects_limits_and_gives_yaw_priority():
+def test_allocation_respects_limits_gives_yaw_priority_and_keeps_the_surge_side():
     rng = np.random.default_rng(5)
     B, F, R = 0.07, 2.2, 1.0
     for _ in range(2000):
@@ -31,9 +31,11 @@ def test_allocation_respects_limits_and_gives_yaw_priority():
         al = allocate(f, T, B, F, R)
         assert -R - 1e-12 <= al.port_n <= F + 1e-12 and -R - 1e-12 <= al.starboard_n <= F + 1e-12
         got_f, got_T = forces_to_wrench(al.port_n, al.starboard_n, B)
-        if abs(T) <= (F + R) * B / 2:
+        span = min(F + R, 2 * R if f <= 0 else 2 * F)           # keeps f on its requested side
+        if abs(T) <= span * B / 2:
             assert got_T == pytest.approx(T)                   # yaw first
-        feasible = abs(2 * T / B) <= F + R and -2 * R + abs(2 * T / B) <= f <= 2 * F - abs(2 * T / B)
+        assert got_f * f >= -1e-12                             # never pushed the other way
+        feasible = abs(2 * T / B) <= span and -2 * R + abs(2 * T / B) <= f <= 2 * F - abs(2 * T / B)
         if feasible:
             assert got_f == pytest.approx(f) and not al.saturated
         else:

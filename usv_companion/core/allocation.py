@@ -3,6 +3,12 @@
 Inverts f = f_p + f_s, T = (f_p - f_s) B/2 (NED) with yaw priority: the differential part
 D = 2T/B is clipped to what the pair can give (|D| <= F + R), then the common part is fitted
 into what remains, so each propeller stays within [-R, F] (R: reverse limit, F: forward limit).
+
+With unequal limits (F != R) a full differential leaves only one common part, (F - R)/2, so
+yaw priority alone would push a boat that was asked to stop or back off forward (toward what it
+is turning away from, as seen on random scenes). So the differential is further limited to keep
+the common part on the requested side of zero: |D| <= 2R when f <= 0, |D| <= 2F when f >= 0
+(for a boat that can push both ways).
 """
 
 from __future__ import annotations
@@ -26,6 +32,8 @@ def allocate(f: float, T: float, separation_m: float, max_forward_n: float,
     f = min(max(f, -max_surge_n), max_surge_n)
     T = min(max(T, -max_moment_nm), max_moment_nm)
     span = max_forward_n + max_reverse_n
+    if max_forward_n > 0.0 and max_reverse_n > 0.0:
+        span = min(span, 2.0 * (max_reverse_n if f <= 0.0 else max_forward_n))
     diff = 2.0 * T / separation_m
     diff_c = min(max(diff, -span), span)
     half = abs(diff_c) / 2.0

@@ -30,7 +30,11 @@ Writing S2' = A + b T,
 with vx' evaluated from the model at the surge force f just computed. Then
     T = (-A - K sat(S2/phi2)) / b,   K = (1 + delta) (eta2 + delta |A|_model)
 where |A|_model sums the magnitudes of A's model terms. b is regularised to |b| >= b_min
-(sign kept): it vanishes where v_xd = (m11/m22) vx.
+(sign kept): it vanishes where v_xd = (m11/m22) vx. Near that set, and beyond it (a vessel
+faster than its desired surge speed, braking), T from the law flips sign with small errors and
+the bow is driven away from the desired velocity: on random scenes that ran boats into the
+obstacle they circled. So T is blended, by the margin m = v_xd - (m11/m22) vx over
+`lateral_band_mps`, into the heading moment below (weight clip(m / band, 0, 1) on the law).
 
 Practical guards (docs/paper-notes.md): when the desired velocity is more than `guard_enter_rad`
 off the bow the sliding surfaces would be met driving astern, so a heading law turns the boat
@@ -70,7 +74,8 @@ class ControllerConfig:
     guard_enter_rad: float = math.radians(100.0)
     guard_exit_rad: float = math.radians(45.0)
     guard_min_speed_mps: float = 0.05
-    guard_bandwidth_rad_s: float = 1.5    # w_n of the guard's heading response
+    guard_bandwidth_rad_s: float = 1.5    # w_n of the guard's (and the fallback's) heading response
+    lateral_band_mps: float = 0.1         # fallback band on v_xd - (m11/m22) v_x; 0: the SMC everywhere
 
 
 @dataclass
@@ -152,14 +157,27 @@ class SlidingModeController:
             return self._turn(yaw, vx, vy, w, F, speed)
         f, s1 = self.surge(yaw, vx, vy, w, F, dF)
         T, s2 = self.lateral(yaw, vx, vy, w, f, F, dF, ddF_of_f(f))
+        band = c.lateral_band_mps
+        if band > 0.0:
+            # near the singular set of the lateral law (b -> 0) and beyond it, steer the bow to
+            # the desired velocity instead, blended by the margin of b's numerator
+            vxd = F[0] * math.cos(yaw) + F[1] * math.sin(yaw)
+            weight = min(max((vxd - self.p.m11 / self.p.m22 * vx) / band, 0.0), 1.0)
+            if weight < 1.0:
+                T = weight * T + (1.0 - weight) * self._heading_moment(yaw, vx, vy, w, F)
         return ControlOutput(f, T, s1, s2, "smc")
+
+    def _heading_moment(self, yaw, vx, vy, w, F) -> float:
+        """T of a critically damped heading response of bandwidth w_n toward F (computed torque)."""
+        p = self.p
+        err = wrap_angle(math.atan2(F[1], F[0]) - yaw)
+        wn = self.c.guard_bandwidth_rad_s
+        return p.m33 * (wn * wn * err - 2.0 * wn * w) + (p.m22 - p.m11) * vx * vy + p.d3 * spow(w, p.alpha3)
 
     def _turn(self, yaw, vx, vy, w, F, speed) -> ControlOutput:
         """The guard: turn toward F with the vessel's own inertia, moving along it meanwhile."""
         p, c = self.p, self.c
-        err = wrap_angle(math.atan2(F[1], F[0]) - yaw)
-        wn = c.guard_bandwidth_rad_s
-        T = p.m33 * (wn * wn * err - 2.0 * wn * w) + (p.m22 - p.m11) * vx * vy + p.d3 * spow(w, p.alpha3)
+        T = self._heading_moment(yaw, vx, vy, w, F)
         v_ref = max(F[0] * math.cos(yaw) + F[1] * math.sin(yaw), -0.5 * speed)
         if self.min_turn_speed > 0.0:
             v_ref = max(v_ref, self.min_turn_speed)
