@@ -42,10 +42,17 @@ def _parser() -> argparse.ArgumentParser:
     dm.add_argument("--profile", default="sitl_exact", choices=PROFILES)
     dm.add_argument("--out", default="usv-demo", help="folder for tlog, decisions, truth and plot")
 
+    from .campaign.cli import add_parser as add_campaign
+    add_campaign(sub)
+
     pl = sub.add_parser("plot", help="draw a run from its decision log")
     pl.add_argument("log", help="the .jsonl decision log of a run")
     pl.add_argument("--truth", help="SITL truth JSON of the same run (true path)")
     pl.add_argument("-o", "--output", help="PNG path (default: beside the log)")
+
+    lg = sub.add_parser("logdump", add_help=False,
+                        help="pymavlink's mavlogdump with the project dialect (USV_* messages decoded)")
+    lg.add_argument("mavlogdump_args", nargs=argparse.REMAINDER, help="LOG and mavlogdump's options")
     return p
 
 
@@ -62,6 +69,12 @@ def main(argv=None) -> int:
             return _demo(args)
         if args.command == "plot":
             return _plot(args)
+        if args.command == "logdump":
+            from .mavlink.logdump import main as logdump
+            return logdump(args.mavlogdump_args)
+        if args.command == "campaign":
+            from .campaign.cli import main as campaign_main
+            return campaign_main(args)
     except ConfigError as exc:
         print(f"usv-companion: bad input: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -10,7 +10,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from ..core.association import ROUND_AXIS_RATIO, greedy_gated_match, too_round_to_orient
-from ..core.model import wrap_angle
+from ..core.enclosing import wrap_half_turn
 from ..core.types import EllipseObstacle, TargetState
 
 
@@ -52,9 +52,8 @@ class Kalman1D:
         return float(self.x[0] + self.x[1] * dt)
 
 
-def wrap_half_pi(x: float) -> float:
-    """Angle modulo pi into (-pi/2, pi/2] (an ellipse's orientation)."""
-    return -0.5 * wrap_angle(-2.0 * x)
+#: an ellipse's orientation modulo a half turn, into (-pi/2, pi/2] (the core's one function)
+wrap_half_pi = wrap_half_turn
 
 
 @dataclass(frozen=True)
