@@ -14,6 +14,8 @@ from typing import Optional
 from usv_companion.config import ConfigError, Section
 from usv_companion.scenario import Scenario
 
+from .version import DEFAULT as DEFAULT_ROVER, RoverVersion
+
 CONTROL = "control"          # a stream rate equal to the scenario's feedback rate
 
 
@@ -144,6 +146,7 @@ class SitlConfig:
     params: dict = field(default_factory=dict)        # initial vehicle parameter values
     truth_decimation_s: float = 0.1
     camera: Optional[object] = None                   # sitl.camera.CameraSettings, for --camera
+    rover_version: RoverVersion = DEFAULT_ROVER       # parameter names, arming, AUTOPILOT_VERSION
 
     @property
     def pose_hz(self) -> float:
@@ -177,13 +180,27 @@ def sitl_config(scenario: Scenario) -> SitlConfig:
     faults = _faults(sec.section("faults"))
     params = _params(sec.section("params"))
     decim = sec.number("truth_decimation_s", 0.1, positive=True)
+    rover = _rover_version(sec)
     camera = None
     if sec.has("camera"):
         from .camera import camera_settings_from      # OpenCV only when a camera is configured
         camera = camera_settings_from(sec.section("camera"))
     sec.done()
     return SitlConfig(rate, sim.control_period_s, home, epoch, streams, ellipse, follow, ais, rng,
-                      current, wind, waves, noise, faults, params, decim, camera)
+                      current, wind, waves, noise, faults, params, decim, camera, rover)
+
+
+def _rover_version(s: Section) -> RoverVersion:
+    """`rover_version`: "4.8" (default), "4.6.2", "4.8.0-dev"; a YAML number such as 4.6 too."""
+    raw = s.raw("rover_version", None)
+    if raw is None:
+        return DEFAULT_ROVER
+    if isinstance(raw, bool) or not isinstance(raw, (str, int, float)):
+        raise ConfigError(s.file, s._key("rover_version"), f"expected a version such as \"4.8\", got {raw!r}")
+    try:
+        return RoverVersion.parse(str(raw))
+    except ValueError as exc:
+        raise ConfigError(s.file, s._key("rover_version"), str(exc)) from None
 
 
 def _home(s: Section) -> Home:

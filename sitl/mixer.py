@@ -1,10 +1,16 @@
 """ArduPilot Rover's path from RC input to servo PWM for a skid-steer boat, and PWM to force.
 
 Written from ArduPilot's behaviour (RC_Channel angle scaling with dead zone, Mode's pilot input
-with the skid-steer saturation rule, AP_MotorsUGV throttle slew, output_skid_steering with thrust
-asymmetry and MOT_STR_THR_MIX priority, throttle min/expo scaling, SRV_Channel angle-to-PWM):
+by PILOT_STEER_TYPE with the skid-steer saturation rule, AP_MotorsUGV throttle slew,
+output_skid_steering with thrust asymmetry and MOT_STR_THR_MIX priority, throttle min/expo
+scaling, SRV_Channel angle-to-PWM), and checked against Rover 4.8's SITL (docs/ardupilot.md):
 
     steering, throttle in [-1, 1]  ->  left = throttle + steering, right = throttle - steering
+
+Rover reads a stick as an integer `control_in` (RC_Channel::get_control_in): steering in
+centidegrees (+-4500), throttle and the lateral input in percent (+-100), each truncated toward
+zero, so a throttle 4 us beyond the dead zone is still 0 % and throttle moves in 1 % steps. Servo
+PWM is truncated toward trim likewise (SRV_Channel::pwm_from_angle).
 
 Servo functions: 73 ThrottleLeft, 74 ThrottleRight, 51..66 RCIN1..16 (pass-through of an RC
 input), 0 disabled (no pulses). The ESC of each propeller maps PWM to a normalised command
@@ -22,6 +28,10 @@ THROTTLE_RIGHT = 74
 RCIN1 = 51
 RCIN16 = 66
 N_SERVOS = 8
+STEER_MAX = 4500           # the steering channel's angle (centidegrees at full stick)
+THROTTLE_MAX = 100         # the throttle and lateral channels' angle (percent)
+#: PILOT_STEER_TYPE (Rover/defines.h PilotSteerType)
+STEER_DEFAULT, STEER_TWO_PADDLES, STEER_DIR_REVERSED, STEER_DIR_UNCHANGED = 0, 1, 2, 3
 
 
 def rc_normalised(pwm: float, rmin: float, trim: float, rmax: float, dz: float = 0.0,
@@ -35,6 +45,20 @@ def rc_normalised(pwm: float, rmin: float, trim: float, rmax: float, dz: float =
     if r < lo and lo != rmin:
         return sign * (r - lo) / (lo - rmin)
     return 0.0
+
+
+def control_in(pwm: float, rmin: float, trim: float, rmax: float, dz: float, high: int,
+               reversed_: bool = False) -> int:
+    """RC_Channel's `control_in` of an angle channel: +-`high` beyond trim +- dz, truncated
+    toward zero (an int16 in Rover). 0 means neutral (the arming check's test)."""
+    r = min(max(pwm, rmin), rmax)
+    hi, lo = trim + dz, trim - dz
+    sign = -1 if reversed_ else 1
+    if r > hi and rmax != hi:
+        return sign * int(high * (r - hi) / (rmax - hi))
+    if r < lo and lo != rmin:
+        return sign * int(high * (r - lo) / (lo - rmin))
+    return 0
 
 
 def skid_steer(steering: float, throttle: float, asymmetry: float = 1.0,
@@ -85,8 +109,11 @@ def servo_pwm(value: float, smin: float, trim: float, smax: float, reversed_: bo
     v = min(max(value, -1.0), 1.0)
     if reversed_:
         v = -v
-    pwm = trim + v * (smax - trim) if v >= 0.0 else trim + v * (trim - smin)
-    return int(round(pwm))
+    # truncated toward trim, as Rover; the 1e-6 keeps a sum that is whole in Rover's float32
+    # (0.6 - 0.4 of 500 us) whole in double precision too. Within 1 us of Rover's.
+    if v >= 0.0:
+        return int(trim) + int(v * (smax - trim) + 1e-6)
+    return int(trim) - int(-v * (trim - smin) + 1e-6)
 
 
 def esc_command(pwm: float) -> float:
@@ -135,41 +162,56 @@ class RoverMixer:
         step = rate * dt
         return min(max(throttle, self.throttle_prev - step), self.throttle_prev + step)
 
+    def _channel(self, n: int) -> tuple:
+        return (self.p(f"RC{n}_MIN"), self.p(f"RC{n}_TRIM"), self.p(f"RC{n}_MAX"), self.p(f"RC{n}_DZ"))
+
     def rc_input(self, channel: int, rc: Callable[[int], Optional[int]]) -> float:
+        """An RC input in [-1, 1] with its dead zone (RC_Channel::norm_input_dz); 0 without one."""
         pwm = rc(channel)
         if pwm is None:
             return 0.0
-        n = channel
-        return rc_normalised(pwm, self.p(f"RC{n}_MIN"), self.p(f"RC{n}_TRIM"), self.p(f"RC{n}_MAX"),
-                             self.p(f"RC{n}_DZ"), bool(self.p(f"RC{n}_REVERSED")))
+        return rc_normalised(pwm, *self._channel(channel), bool(self.p(f"RC{channel}_REVERSED")))
+
+    def control_in(self, channel: int, rc: Callable[[int], Optional[int]], high: int) -> int:
+        """RC_Channel::get_control_in of an angle channel of +-`high`; 0 without an input."""
+        pwm = rc(channel)
+        if pwm is None:
+            return 0
+        return control_in(pwm, *self._channel(channel), high, bool(self.p(f"RC{channel}_REVERSED")))
 
     def pilot_input(self, rc: Callable[[int], Optional[int]]) -> tuple[float, float]:
-        """Rover's Mode::get_pilot_input: (steering, throttle) in [-1, 1] by PILOT_STEER_TYPE
-        (0 default and 2: steering reversed while the throttle is negative; 1 two paddles on the
-        steering and throttle channels; 3 unchanged). Used by ACRO and STEERING."""
+        """Rover's Mode::get_pilot_input: (steering, throttle) in [-1, 1] by PILOT_STEER_TYPE:
+        0 default and 2 (direction reversed when backing up): steering reversed while the throttle
+        input is negative; 1 two paddles: the steering channel is the left paddle and the
+        throttle channel the right one (throttle their mean, steering half their difference);
+        3 (direction unchanged when backing up): both as they are. Used by every mode that
+        reads the sticks."""
         st_ch, th_ch = int(self.p("RCMAP_ROLL")), int(self.p("RCMAP_THROTTLE"))
         if rc(st_ch) is None and rc(th_ch) is None:
             return 0.0, 0.0                          # radio failsafe: centred, zero throttle
-        steering, throttle = self.rc_input(st_ch, rc), self.rc_input(th_ch, rc)
         kind = int(self.p("PILOT_STEER_TYPE"))
-        if kind == 1:
-            return 0.5 * (steering - throttle), 0.5 * (steering + throttle)
-        if kind != 3 and throttle < 0.0:
+        if kind == STEER_TWO_PADDLES:
+            left, right = self.rc_input(st_ch, rc), self.rc_input(th_ch, rc)
+            return 0.5 * (left - right), 0.5 * (left + right)
+        steering = self.control_in(st_ch, rc, STEER_MAX) / STEER_MAX
+        throttle = self.control_in(th_ch, rc, THROTTLE_MAX) / THROTTLE_MAX
+        if kind != STEER_DIR_UNCHANGED and throttle < 0.0:
             steering = -steering
         return steering, throttle
 
     def pilot(self, rc: Callable[[int], Optional[int]], dt: float) -> tuple[float, float]:
-        """MANUAL-mode steering and throttle from the RC inputs (None = no input: neutral)."""
-        st_ch, th_ch = int(self.p("RCMAP_ROLL")), int(self.p("RCMAP_THROTTLE"))
-        if rc(st_ch) is None and rc(th_ch) is None:
-            return 0.0, 0.0                          # radio failsafe: centred, zero throttle
-        steering = self.rc_input(st_ch, rc)
-        throttle = self.rc_input(th_ch, rc)
+        """MANUAL-mode steering and throttle from the RC inputs (Mode::
+        get_pilot_desired_steering_and_throttle): the pilot input, scaled back together when
+        |steering| + |throttle| > 1 (skid steering), the throttle slew-limited (MOT_SLEWRATE)
+        and, for PILOT_STEER_TYPE 0 and 2, the steering reversed again while the limit holds the
+        throttle on the other side of zero."""
+        steering, throttle = self.pilot_input(rc)
         sat = abs(steering) + abs(throttle)
-        if sat > 1.0:                                # skid steer: scale both back together
+        if sat > 1.0:
             steering, throttle = steering / sat, throttle / sat
         limited = self._slew(throttle, dt)
-        if (throttle < 0.0) != (limited < 0.0) and int(self.p("PILOT_STEER_TYPE")) in (0, 1):
+        if (throttle < 0.0) != (limited < 0.0) and \
+                int(self.p("PILOT_STEER_TYPE")) in (STEER_DEFAULT, STEER_DIR_REVERSED):
             steering = -steering
         return steering, limited
 

@@ -13,6 +13,8 @@ from typing import Callable, Optional
 
 from usv_companion.mavlink import dialect as d
 
+from .version import DEFAULT, RoverVersion
+
 REAL = d.MAV_PARAM_TYPE_REAL32
 INT8 = d.MAV_PARAM_TYPE_INT8
 INT16 = d.MAV_PARAM_TYPE_INT16
@@ -47,28 +49,55 @@ def _servo_params() -> list[Param]:
     return out
 
 
+#: Rover::init_rc_in gives the steering, throttle and lateral inputs (RCMAP_ROLL, _THROTTLE,
+#: _YAW: RC1, RC3, RC4) a default dead zone of 30 us; the other channels have none
+RC_DEAD_ZONES = {1: 30, 3: 30, 4: 30}
+
+
 def _rc_params() -> list[Param]:
     out = []
     for n in range(1, 9):
         out += [Param(f"RC{n}_MIN", 1000, INT16, 800, 2200),
                 Param(f"RC{n}_MAX", 2000, INT16, 800, 2200),
                 Param(f"RC{n}_TRIM", 1500, INT16, 800, 2200),
-                Param(f"RC{n}_DZ", 0, INT16, 0, 200),
+                Param(f"RC{n}_DZ", RC_DEAD_ZONES.get(n, 0), INT16, 0, 200,
+                      doc="us around trim read as neutral"),
                 Param(f"RC{n}_REVERSED", 0, INT8, 0, 1)]
     return out
 
 
-def default_params() -> list[Param]:
-    """The table in the order PARAM_REQUEST_LIST reports it."""
+def _identity_params(v: RoverVersion) -> list[Param]:
+    """The system ids and the arming checks, under the names of Rover `v` (sitl/version.py)."""
+    out = [Param(v.sysid_param, 1, INT16, 1, 255, readonly=True, doc="vehicle system id (fixed in the SITL)"),
+           Param(v.gcs_sysid_param, 255, INT16, 1, 255,
+                 doc="RC overrides and MANUAL_CONTROL are accepted only from this system id")]
+    if v.mav_namespace:
+        out += [Param("MAV_GCS_SYSID_HI", 0, INT16, 0, 255,
+                      doc=">= MAV_GCS_SYSID: the ids MAV_GCS_SYSID..MAV_GCS_SYSID_HI are all ground stations")]
+    out += [Param("RC_OVERRIDE_TIME", 3.0, REAL, -1, 120, doc="s; an override older than this is dropped (-1 never)"),
+            Param("FRAME_CLASS", 2, INT8, 0, 10, readonly=True, doc="2 = boat"),
+            Param("INITIAL_MODE", 0, INT8, 0, 16)]
+    if v.mav_namespace:
+        out += [Param("ARMING_SKIPCHK", 0, INT32, -2**31, 2**31 - 1,
+                      doc="bitmask of arming checks to skip (0 none, -1 all; 64 the RC checks)")]
+    else:
+        out += [Param("ARMING_CHECK", 1, INT32, -2**31, 2**31 - 1,
+                      doc="bitmask of arming checks to run (1 all, 0 none; 64 the RC checks)")]
+    return out
+
+
+def default_params(version: RoverVersion = DEFAULT) -> list[Param]:
+    """The table of Rover `version` in the order PARAM_REQUEST_LIST reports it."""
     return [
-        Param("SYSID_THISMAV", 1, INT16, 1, 255, readonly=True, doc="vehicle system id (fixed in the SITL)"),
-        Param("SYSID_MYGCS", 255, INT16, 1, 255, doc="RC overrides are accepted only from this system id"),
-        Param("RC_OVERRIDE_TIME", 3.0, REAL, -1, 120, doc="s; an override older than this is dropped (-1 never)"),
-        Param("FRAME_CLASS", 2, INT8, 0, 10, readonly=True, doc="2 = boat"),
-        Param("INITIAL_MODE", 0, INT8, 0, 16),
-        Param("ARMING_CHECK", 1, INT32, 0, 0x7FFFFFFF),
-        Param("PILOT_STEER_TYPE", 0, INT8, 0, 3, doc="0 default, 3 direction unchanged when reversing"),
+        *_identity_params(version),
+        Param("RC_OPTIONS", 32, INT32, 0, 2**31 - 1,
+              doc="bit 5 (32): arming needs a neutral throttle; bit 6 (64): skip the roll/pitch/yaw neutral check"),
+        Param("PILOT_STEER_TYPE", 0, INT8, 0, 3,
+              doc="0 default and 2: steering reversed when backing up; 1 two paddles (RC1 left, RC3 right); "
+                  "3 direction unchanged when backing up"),
         Param("RCMAP_ROLL", 1, INT8, 1, 16, doc="steering input channel"),
+        Param("RCMAP_PITCH", 2, INT8, 1, 16, doc="pitch input channel (unused by a boat; checked for arming)"),
+        Param("RCMAP_YAW", 4, INT8, 1, 16, doc="lateral input channel (unused by a skid-steer boat; checked for arming)"),
         Param("RCMAP_THROTTLE", 3, INT8, 1, 16, doc="throttle input channel"),
         Param("MOT_THR_MIN", 0, INT16, 0, 20),
         Param("MOT_THR_MAX", 100, INT16, 5, 100),
@@ -127,10 +156,11 @@ def default_params() -> list[Param]:
 
 
 class ParamTable:
-    """Named parameters with change callbacks (`on_change(name, value)`)."""
+    """Named parameters with change callbacks (`on_change(name, value)`), of Rover `rover`."""
 
-    def __init__(self, params: Optional[list[Param]] = None):
-        self._list = params if params is not None else default_params()
+    def __init__(self, params: Optional[list[Param]] = None, rover: RoverVersion = DEFAULT):
+        self.rover = rover
+        self._list = params if params is not None else default_params(rover)
         self._by_name = {p.name: p for p in self._list}
         self.listeners: list[Callable[[str, float], None]] = []
         self.version = 0                 # incremented on every change (for caches)

@@ -28,6 +28,7 @@ from .params import ParamError, ParamTable
 from .sensors import PoseSensor, RangeSensor
 from .streams import StreamSchedule
 from .vehicle import THRUSTER_COMMANDS, Vehicle
+from .version import renamed_hint
 from .world import World
 
 log = logging.getLogger(__name__)
@@ -53,7 +54,7 @@ class Runner:
         self.scenario, self.cfg, self.seed = scenario, cfg, seed
         self.camera = camera                     # sitl.camera.SitlCamera, fed the true pose
         self.world = World(scenario, cfg, seed)
-        self.params = ParamTable()
+        self.params = ParamTable(rover=cfg.rover_version)
         self._init_params()
         self.vehicle = Vehicle(self.params, self.world.vessel, cfg.home.lat_deg, cfg.home.lon_deg,
                                cfg.home.alt_m)
@@ -101,7 +102,8 @@ class Runner:
             try:
                 self.params.set(name, value, force=False)
             except ParamError as exc:
-                raise ConfigError(self.scenario.source, f"sitl.params.{name}", str(exc)) from None
+                hint = renamed_hint(name, self.cfg.rover_version)
+                raise ConfigError(self.scenario.source, f"sitl.params.{name}", str(exc) + hint) from None
 
     def _param_changed(self, name: str, value: float, record: bool = True):
         w, dist = self.world, self.world.dist

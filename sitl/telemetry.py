@@ -57,6 +57,11 @@ def sys_status(s: Snapshot) -> list:
     if not s.vehicle.rc_active(s.t_us):
         healthy &= ~d.MAV_SYS_STATUS_SENSOR_RC_RECEIVER
     enabled = SENSORS_PRESENT
+    prearm_enabled, prearm_healthy = s.vehicle.prearm_health()      # Rover's GCS::update_sensor_status_flags
+    if not prearm_enabled:
+        enabled &= ~d.MAV_SYS_STATUS_PREARM_CHECK
+    if not prearm_healthy:
+        healthy &= ~d.MAV_SYS_STATUS_PREARM_CHECK
     drop = int(min(s.vehicle.drop_rate, 1.0) * 10000)
     return [d.MAVLink_sys_status_message(SENSORS_PRESENT, enabled, healthy, 100, 12600, 0, 100,
                                          drop, 0, 0, 0, 0, 0, 0, 0, 0)]
@@ -226,7 +231,7 @@ def autopilot_version(s: Snapshot) -> list:
             | d.MAV_PROTOCOL_CAPABILITY_MISSION_INT | d.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
             | d.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED | d.MAV_PROTOCOL_CAPABILITY_MAVLINK2
             | d.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE | d.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY)
-    version = (4 << 24) | (5 << 16) | (0 << 8) | 255          # reported as Rover 4.5.0 official
+    version = s.vehicle.params.rover.flight_sw_version       # sitl.rover_version (sitl/version.py)
     return [d.MAVLink_autopilot_version_message(caps, version, 0, 0, 0, b"usvsitl\0", b"\0" * 8,
                                                 b"\0" * 8, 0, 0, 0x5553560001, [0] * 18)]
 

@@ -24,6 +24,7 @@ from usv_companion.mavlink import messages as mm
 from usv_companion.mavlink.modes import RoverMode, mode_name
 
 from . import targets
+from .arming import FORCE_ARM_VALUES, ArmingChecks
 from .mission import RUNNING, MissionStore
 from .mixer import RoverMixer, esc_command
 from .navigation import Navigator, State
@@ -38,7 +39,6 @@ NOT_ARMABLE = (RoverMode.RTL, RoverMode.SMART_RTL)
 #: messages that advance a lockstep SITL by one control period (a companion's control stream)
 THRUSTER_COMMANDS = ("RC_CHANNELS_OVERRIDE", "USV_EXACT_THRUST", "SET_POSITION_TARGET_LOCAL_NED",
                      "SET_POSITION_TARGET_GLOBAL_INT")
-FORCE_ARM_MAGIC = 21196
 HOME_MIN_CHANGE_M = 0.5        # Rover's DISTANCE_HOME_MINCHANGE: home follows the boat while disarmed
 MANUAL_AXIS_INVALID = 0x7FFF   # MANUAL_CONTROL: INT16_MAX marks an unused axis
 
@@ -80,6 +80,7 @@ class Vehicle:
         self.mixer = RoverMixer(params.__getitem__, lambda: params.version)
         self.missions = MissionStore(self.home_global, lambda: int(params["SIM_MIS_ITEM0"]))
         self.overrides: dict[int, tuple[int, int]] = {}     # channel -> (pwm, t_us)
+        self.last_rc_input_us: Optional[int] = None          # the last override or MANUAL_CONTROL
         self.exact: Optional[tuple[float, float, int]] = None
         self.servo_pwm = [0] * 8
         self.counters: Counter = Counter()
@@ -93,6 +94,8 @@ class Vehicle:
         self.nav = Navigator(params, self.v_max, self.missions, lambda: self.home_ne, self.origin, d_.alpha1)
         if self.mode not in (RoverMode.MANUAL, RoverMode.HOLD):
             self.nav.enter(self.mode, State.of(self.state), False)
+        self.arming = ArmingChecks(params)
+        self._update_prearm(0)
 
     def home_global(self) -> tuple[int, int, float]:
         """Home as (lat degE7, lon degE7, alt m)."""
@@ -143,6 +146,18 @@ class Vehicle:
 
     def rc_active(self, now_us: int) -> bool:
         return any(self.rc(ch, now_us) is not None for ch in list(self.overrides))
+
+    def is_gcs(self, sysid: int) -> bool:
+        """GCS::sysid_is_gcs: may this system id send RC overrides and MANUAL_CONTROL? The one
+        parameter is SYSID_MYGCS before Rover 4.7, MAV_GCS_SYSID (up to MAV_GCS_SYSID_HI if
+        that is higher) since."""
+        rover = self.params.rover
+        gcs = int(self.params[rover.gcs_sysid_param])
+        if rover.mav_namespace:
+            hi = int(self.params["MAV_GCS_SYSID_HI"])
+            if hi > gcs:
+                return gcs <= sysid <= hi
+        return sysid == gcs
 
     def _for_us(self, msg) -> bool:
         ts = getattr(msg, "target_system", 0)
@@ -245,27 +260,43 @@ class Vehicle:
         self._take_nav_events()
         return d.MAV_RESULT_ACCEPTED
 
-    def arm(self, arm: bool) -> int:
+    def arm(self, arm: bool, force: bool = False, now_us: int = 0) -> int:
+        """Arm or disarm as Rover (sitl/arming.py): the checks, unless forced; MAV_RESULT."""
         if not arm:
             if self.armed:
                 log.info("disarmed")
-                self.statustext.append((d.MAV_SEVERITY_INFO, "Disarming motors"))
+                self.statustext.append((d.MAV_SEVERITY_INFO, "Throttle disarmed"))
             self.armed = False
             return d.MAV_RESULT_ACCEPTED
-        fns = [int(self.params[f"SERVO{n}_FUNCTION"]) for n in range(1, 9)]
-        if (73 in fns) != (74 in fns):
-            self.statustext.append((d.MAV_SEVERITY_CRITICAL, "PreArm: check skid steering config"))
-            return d.MAV_RESULT_FAILED
-        if self.mode in NOT_ARMABLE and not self.armed:
-            self.statustext.append((d.MAV_SEVERITY_CRITICAL, "PreArm: Mode not armable"))
-            return d.MAV_RESULT_FAILED
-        if not self.armed:
-            log.info("armed")
-            self.statustext.append((d.MAV_SEVERITY_INFO, "Arming motors"))
-            self.home_ne = (self.state[0], self.state[1])
-            self.nav.armed(State.of(self.state))
+        if self.armed:
+            return d.MAV_RESULT_ACCEPTED
+        if not force:
+            rc = lambda ch: self.rc(ch, now_us)  # noqa: E731
+            fails = self.arming.prearm_failures(self.mode not in NOT_ARMABLE, self.nav.default_speed())
+            if not fails:
+                fails = self.arming.rc_neutral_failures(rc, self.last_rc_input_us, now_us)
+            if fails:
+                for f in fails:
+                    self.statustext.append((d.MAV_SEVERITY_CRITICAL, f if f.startswith("PreArm: ") else f"Arm: {f}"))
+                log.info("arming refused: %s", "; ".join(fails))
+                return d.MAV_RESULT_FAILED
+        log.info("armed%s", " (forced)" if force else "")
         self.armed = True
+        self.home_ne = (self.state[0], self.state[1])
+        self.nav.armed(State.of(self.state))
+        self.statustext.append((d.MAV_SEVERITY_INFO, "Throttle armed"))
+        if not force and self.arming.skip_all():
+            self.statustext.append((d.MAV_SEVERITY_WARNING, "Warning: Arming Checks Disabled"))
         return d.MAV_RESULT_ACCEPTED
+
+    def _update_prearm(self, now_us: int):
+        for f in self.arming.update(now_us, self.armed, self.mode not in NOT_ARMABLE, self.nav.default_speed()):
+            self.statustext.append((d.MAV_SEVERITY_CRITICAL, f))
+
+    def prearm_health(self) -> tuple[bool, bool]:
+        """SYS_STATUS's PREARM_CHECK bit: (enabled: some checks run, healthy: armed or passing)."""
+        enabled = not self.arming.skip_all()
+        return enabled, enabled and (self.armed or self.arming.prearm_ok)
 
     def _on_set_mode(self, msg, now_us, link):
         if not msg.base_mode & d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
@@ -313,7 +344,7 @@ class Vehicle:
         self._finite(p[0], p[1])
         if p[0] not in (0.0, 1.0):
             raise ValueError(f"arm param1 {p[0]}")
-        return self.arm(p[0] == 1.0), []
+        return self.arm(p[0] == 1.0, force=p[1] in FORCE_ARM_VALUES, now_us=now_us), []
 
     def _cmd_set_mode(self, p, now_us, link, loc):
         self._finite(p[0], p[1])
@@ -486,7 +517,7 @@ class Vehicle:
 
     # thruster inputs
     def _on_rc_channels_override(self, msg, now_us, link):
-        if msg.get_srcSystem() != int(self.params["SYSID_MYGCS"]):
+        if not self.is_gcs(msg.get_srcSystem()):
             self.counters["rc_override_wrong_sysid"] += 1
             return []
         values = [getattr(msg, f"chan{i}_raw") for i in range(1, 19)]
@@ -507,6 +538,7 @@ class Vehicle:
                 self.bad("invalid_field", f"RC override ch{i} = {v}")
                 continue
             self.overrides[i] = (v, now_us)
+            self.last_rc_input_us = now_us
         return []
 
     def _on_usv_exact_thrust(self, msg, now_us, link):
@@ -520,8 +552,8 @@ class Vehicle:
     def _on_manual_control(self, msg, now_us, link):
         """MANUAL_CONTROL as Rover: y -> the steering channel, z -> the throttle channel, each an
         RC override of RCn_MIN + (RCn_MAX - RCn_MIN) * (v + 1000) / 2000 (x, r and the buttons are
-        not used by Rover; INT16_MAX releases the channel); only from SYSID_MYGCS, aimed at us."""
-        if msg.get_srcSystem() != int(self.params["SYSID_MYGCS"]):
+        not used by Rover; INT16_MAX releases the channel); only from the GCS (`is_gcs`), aimed at us."""
+        if not self.is_gcs(msg.get_srcSystem()):
             self.counters["manual_control_wrong_sysid"] += 1
             return []
         if msg.target != SYSID:
@@ -537,13 +569,16 @@ class Vehicle:
                 continue
             lo, hi = self.params[f"RC{ch}_MIN"], self.params[f"RC{ch}_MAX"]
             self.overrides[ch] = (int(lo + (hi - lo) * (value + 1000) / 2000.0), now_us)
+            self.last_rc_input_us = now_us
         return []
 
     def _on_set_position_target_local_ned(self, msg, now_us, link):
         if self.mode != RoverMode.GUIDED:
             self.counters["position_target_wrong_mode"] += 1
             return []
-        action = targets.from_local_ned(msg, now_us, self.state)
+        if targets.acc_refused(msg.type_mask):
+            self.statustext.append((d.MAV_SEVERITY_INFO, "Ignoring SET_POSITION_TARGET_LOCAL_NED; set ACC_IGNORE in mask"))
+        action = targets.from_local_ned(msg, now_us, self.state, self.nav.default_speed())
         if action is not None:
             action(self.nav)
         return []
@@ -566,6 +601,7 @@ class Vehicle:
         `state` is (north, east, yaw, vn, ve, yaw_rate) of the vessel.
         """
         self.state = tuple(state)
+        self._update_prearm(now_us)
         rc = lambda ch: self.rc(ch, now_us)  # noqa: E731
         curve = self.vessel.thrusters
         port_servo = int(self.params["SIM_PORT_SERVO"]) - 1

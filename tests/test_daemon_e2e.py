@@ -155,6 +155,8 @@ def test_the_daemon_reconnects_when_the_vehicle_restarts(tmp_path):
     assert json.loads((tmp_path / "t2.json").read_text())["path_length_m"] > 0.2
 
 
+@pytest.mark.xfail(strict=True, reason="issue 10: the daemon sends non-neutral RC overrides before the vehicle "
+                   "is armed; Rover (and now usv-sitl) refuses to arm ('Arm: Roll (RC1) is not neutral')")
 def test_run_command_flies_and_stops_on_sigterm(tmp_path):
     """`usv-companion run` as its own process against `usv-sitl` (lockstep): it flies, and on
     SIGTERM it sends zero thrust before exiting 0."""

@@ -39,21 +39,21 @@ def servos(gcs) -> tuple[int, int]:
 def test_manual_control_is_rovers_joystick(gcs):
     """Item 1: y -> steering (RCMAP_ROLL), z -> throttle (RCMAP_THROTTLE), scaled to
     RCn_MIN..MAX like an RC override and timing out like one (RC_OVERRIDE_TIME); x and r are not
-    Rover's axes; only SYSID_MYGCS and target 1 count. MANUAL, ACRO and STEERING read it."""
+    Rover's axes; only the GCS id (MAV_GCS_SYSID) and target 1 count. MANUAL, ACRO and STEERING read it."""
     gcs.param("MOT_SLEWRATE", 0)
     gcs.set_mode(MANUAL)
     gcs.arm()
     gcs.mav.manual_control_send(1, 1000, 0, 0, 1000, 0)          # x and r: ignored by Rover
     gcs.run(0.5)
     assert servos(gcs) == (1500, 1500)
-    other = d.MAVLink(None, srcSystem=42, srcComponent=190)      # not SYSID_MYGCS: ignored
+    other = d.MAVLink(None, srcSystem=42, srcComponent=190)      # not MAV_GCS_SYSID: ignored
     gcs.sim.conn.write(d.MAVLink_manual_control_message(1, 0, 400, 600, 0, 0).pack(other))
     gcs.mav.manual_control_send(0, 0, 400, 600, 0, 0)            # target 0: not aimed at us
     gcs.run(0.5)
     assert servos(gcs) == (1500, 1500)
     gcs.mav.manual_control_send(1, 0, 400, 600, 0, 0)            # -> ch1 1700, ch3 1800
     gcs.run(0.5)
-    assert servos(gcs) == (2000, 1600)                           # Rover's mix of 0.4 / 0.6
+    assert servos(gcs) == (1965, 1604)                           # as Rover 4.8's SITL (dead zones 30 us)
     assert gcs.command(d.MAV_CMD_REQUEST_MESSAGE, d.MAVLINK_MSG_ID_RC_CHANNELS) == d.MAV_RESULT_ACCEPTED
     rc = gcs.sim.wait("RC_CHANNELS")
     assert (rc.chan1_raw, rc.chan3_raw) == (1700, 1800)

@@ -173,8 +173,9 @@ def test_vehicle_protocol_in_process():
     v.params.set("MOT_SLEWRATE", 0)
     v.handle(_msg(mm.rc_override({1: 1700, 3: 1800})), 0, link)
     port, stbd = v.actuate(10_000, 0.01, (0, 0, 0, 0, 0, 0))
-    assert (v.servo_pwm[0], v.servo_pwm[2]) == (2000, 1600)
-    assert (port, stbd) == (pytest.approx(2.2), pytest.approx(0.44))
+    # Rover 4.8's SITL gives 1965 / 1604: steering 1627/4500 and throttle 57 % past RC1/RC3_DZ 30
+    assert (v.servo_pwm[0], v.servo_pwm[2]) == (1965, 1604)
+    assert (port, stbd) == (pytest.approx(2.2 * 0.93), pytest.approx(2.2 * 0.208))
     port, stbd = v.actuate(3_020_000, 0.01, (0, 0, 0, 0, 0, 0))          # RC_OVERRIDE_TIME passed
     assert (port, stbd) == (0.0, 0.0) and (v.servo_pwm[0], v.servo_pwm[2]) == (1500, 1500)
     # AUTO needs a mission; GUIDED tracks a velocity

@@ -68,7 +68,8 @@ def test_param_list_and_set(sim):
     while len(names) < first.param_count:
         m = sim.wait("PARAM_VALUE", timeout=5)
         names[m.param_id] = m.param_value
-    assert names["SYSID_MYGCS"] == 255 and names["RC_OVERRIDE_TIME"] == 3
+    assert names["MAV_GCS_SYSID"] == 255 and names["RC_OVERRIDE_TIME"] == 3       # Rover 4.8's names
+    assert "SYSID_MYGCS" not in names and "ARMING_CHECK" not in names and names["ARMING_SKIPCHK"] == 0
     assert names["SERVO1_FUNCTION"] == 73 and names["SERVO3_FUNCTION"] == 74
     assert "MOT_STR_THR_MIX" in names and "SIM_WIND_F" in names
     sim.conn.mav.param_set_send(1, 1, b"SIM_WIND_F", 0.25, d.MAV_PARAM_TYPE_REAL32)
@@ -135,7 +136,8 @@ def test_manual_arm_override_mixes_like_rover_and_moves(sim):
         pose = sim.step(mm.rc_override({1: 1700, 3: 1800}))
     servo = sim.latest("SERVO_OUTPUT_RAW")
     assert servo.time_usec >= pose.time_boot_ms * 1000 - 100000
-    assert (servo.servo1_raw, servo.servo3_raw) == (2000, 1600)
+    # as Rover 4.8's SITL: steering 1627/4500 and throttle 57 % beyond RC1_DZ/RC3_DZ (30 us)
+    assert (servo.servo1_raw, servo.servo3_raw) == (1965, 1604)
     hb = sim.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1)
     assert hb.base_mode & d.MAV_MODE_FLAG_SAFETY_ARMED and hb.custom_mode == 0
     assert math.hypot(pose.x - start.x, pose.y - start.y) > 0.3
@@ -154,7 +156,8 @@ def test_manual_arm_override_mixes_like_rover_and_moves(sim):
     rows = truth["trajectory"]
     port, stbd = cols.index("port_n"), cols.index("starboard_n")
     moving = [r for r in rows if 1.0 <= r[0] <= 1.5]
-    assert all(r[port] == pytest.approx(2.2) and r[stbd] == pytest.approx(0.44) for r in moving)
+    assert moving and all(r[port] == pytest.approx(2.2 * 0.93) and r[stbd] == pytest.approx(2.2 * 0.208)
+                          for r in moving)
     assert rows[-1][port] == 0.0 and rows[-1][stbd] == 0.0
     assert truth["path_length_m"] > 0.3
     assert truth["sim_time_s"] == pytest.approx(5.51)
