@@ -1,39 +1,22 @@
 """Small stand-ins for Rover's steering and speed controllers, in [-1, 1] steering and throttle.
 
-- `steer_throttle`: track a velocity vector (or a heading, or a turn rate) - the SITL's handling
-  of SET_POSITION_TARGET_LOCAL_NED velocity targets;
 - `heading_speed`: Rover's "heading and speed" (calc_steering_to_heading + calc_throttle): the
   bow toward a heading, the forward speed toward a value (negative: astern);
 - `rate_speed`: a turn rate and a forward speed (ACRO, STEERING, GUIDED turn-rate targets);
 - `to_point`: the bearing and speed that bring the boat to a point (AR_WPNav in outline).
 
 Not Rover's AR_AttitudeControl (no PID integrators, no acceleration shaping); enough for
-planner-only companions, missions and the autopilot modes of `sitl/navigation.py`.
+GUIDED targets, missions and the autopilot modes of `sitl/navigation.py`.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Optional
 
 from usv_companion.core.model import wrap_angle
 
 MAX_TURN_RATE = 1.0        # rad/s asked of the turn-rate loop by heading control
 HEADING_GAIN = 1.5         # rad/s per rad of heading error
-
-
-@dataclass
-class Target:
-    vn: Optional[float] = None          # desired ground velocity (NED, m/s)
-    ve: Optional[float] = None
-    north: Optional[float] = None       # or a point to go to
-    east: Optional[float] = None
-    yaw: Optional[float] = None         # final heading (rad)
-    yaw_rate: Optional[float] = None    # or a turn rate (rad/s)
-    t_us: int = 0
-    body: bool = False                  # vn, ve are forward/starboard (BODY_NED frames)
-    offset: bool = False                # north, east are relative to the position at receipt
 
 
 def _clip(v: float) -> float:
@@ -54,36 +37,6 @@ def speed_throttle(want: float, forward: float, v_max: float, speed_p: float, al
     (top speed v_max at full throttle) plus a P term."""
     ff = math.copysign((abs(want) / max(v_max, 1e-3)) ** alpha, want) if want else 0.0
     return _clip(ff + speed_p * (want - forward))
-
-
-def steer_throttle(target: Target, yaw: float, vn: float, ve: float, yaw_rate: float,
-                   v_max: float, rate_p: float,
-                   speed_p: float) -> tuple[float, float]:
-    """(steering, throttle) tracking the target's velocity (and yaw or yaw rate)."""
-    dvn, dve = target.vn, target.ve
-    speed_d = math.hypot(dvn or 0.0, dve or 0.0)
-    if speed_d > 1e-3:
-        heading_d = math.atan2(dve, dvn)
-    elif target.yaw is not None:
-        heading_d = target.yaw
-    else:
-        heading_d = None
-    if target.yaw_rate is not None and speed_d <= 1e-3:
-        rate_d = max(-MAX_TURN_RATE, min(MAX_TURN_RATE, target.yaw_rate))
-        err = 0.0
-    elif heading_d is not None:
-        err = wrap_angle(heading_d - yaw)
-        rate_d = max(-MAX_TURN_RATE, min(MAX_TURN_RATE, HEADING_GAIN * err))
-    else:
-        err, rate_d = 0.0, 0.0
-    steering = rate_d / MAX_TURN_RATE * 0.5 + rate_p * (rate_d - yaw_rate)
-    forward = forward_speed(yaw, vn, ve)
-    if abs(err) > math.pi / 2:
-        throttle = 0.0                               # turn toward it first
-    else:
-        want = speed_d * math.cos(err)
-        throttle = want / max(v_max, 1e-3) + speed_p * (want - forward)
-    return _clip(steering), _clip(throttle)
 
 
 def heading_speed(heading: float, speed: float, yaw: float, vn: float, ve: float, yaw_rate: float,
@@ -114,14 +67,3 @@ def to_point(north: float, east: float, tn: float, te: float, speed_max: float,
     dist = math.hypot(dn, de)
     speed = speed_max * min(1.0, dist / max(3.0 * radius, 1e-3))
     return math.atan2(de, dn), speed, dist
-
-
-def velocity_to_point(north: float, east: float, tn: float, te: float, cruise: float,
-                      radius: float) -> tuple[float, float, bool]:
-    """Desired velocity toward (tn, te) at cruise speed, slowing inside 3 radii; arrived flag."""
-    dn, de = tn - north, te - east
-    dist = math.hypot(dn, de)
-    if dist <= radius:
-        return 0.0, 0.0, True
-    speed = cruise * min(1.0, dist / (3.0 * radius))
-    return speed * dn / dist, speed * de / dist, False

@@ -90,7 +90,7 @@ class Navigator:
         self.dest: Optional[tuple[float, float]] = None
         self.reached = False                  # AR_WPNav's latched reached_destination
         self.notify = False
-        self.target: dict = {}                # GUIDED heading/rate/velocity target
+        self.target: dict = {}                # GUIDED heading/rate target
         self.pilot_speed = 0.0                # ACRO/STEERING desired speed (slewed)
         self.rate_i = 0.0                     # turn-rate loop integrator
         self.auto_waiting = False
@@ -293,12 +293,8 @@ class Navigator:
             self.rate_i = 0.0
         self.sub, self.target = "rate", {"rate": rate, "speed": speed, "t_us": now_us}
 
-    def guided_velocity(self, target: guided.Target):
-        """The SITL's SET_POSITION_TARGET_LOCAL_NED velocity target (tracked as a vector)."""
-        self.sub, self.target = "velocity", {"target": target, "t_us": target.t_us}
-
     def _guided(self, now_us: int, dt: float, st: State) -> tuple[float, float]:
-        if self.sub in ("heading", "rate", "velocity") and now_us - self.target["t_us"] > TARGET_TIMEOUT_US:
+        if self.sub in ("heading", "rate") and now_us - self.target["t_us"] > TARGET_TIMEOUT_US:
             self.text(WARNING, "target not received last 3secs, stopping")
             self.sub, self.target = "loiter", {}
             self.start_loiter(st)
@@ -310,18 +306,10 @@ class Navigator:
             self.events.append(("reached", 0))                 # as Rover: item 0, then loiter
             self.sub = "loiter"
             self.start_loiter(st)
-        if self.sub == "heading":
-            return self._drive(self.target["heading"], self.target["speed"], st)
+        if self.sub == "heading":              # ModeGuided: steer to the heading at the speed, no turn first
+            return self._drive(self.target["heading"], self.target["speed"], st, turn_first=False)
         if self.sub == "rate":
             return self._rate(self.target["rate"], self.target["speed"], st, dt)
-        if self.sub == "velocity":
-            t = self.target["target"]
-            tgt = guided.Target(t.vn, t.ve, yaw=t.yaw, yaw_rate=t.yaw_rate, t_us=t.t_us)
-            if t.body:
-                c, s = math.cos(st.yaw), math.sin(st.yaw)
-                tgt.vn, tgt.ve = t.vn * c - t.ve * s, t.vn * s + t.ve * c
-            return guided.steer_throttle(tgt, st.yaw, st.vn, st.ve, st.yaw_rate, self.v_max,
-                                         self.p["ATC_STR_RAT_P"], self.p["ATC_SPEED_P"])
         if self.sub == "loiter" and self.loiter is not None:
             return self._loiter(dt, st)
         return self._stop(st)

@@ -12,8 +12,9 @@ is refused with Rover's "Ignoring ...; set ACC_IGNORE in mask".
   speed_dir rule); yaw alone turns on the spot, yaw rate alone spins.
 - LOCAL_NED (frames LOCAL_NED, LOCAL_OFFSET_NED, BODY_NED, BODY_OFFSET_NED): a position as Rover
   (LOCAL_NED from the origin; the others offset from the boat, BODY ones rotated by its heading);
-  a velocity, yaw or yaw rate is tracked by the SITL's vector tracker (`guided.steer_throttle`),
-  which does NOT apply Rover's speed_dir rule or speed limit (see docs/sitl.md).
+  a velocity, yaw or yaw rate by the same rules as GLOBAL_INT (headings rotated by the boat's
+  heading in the BODY frames). So velocity only goes forward along the vector in every
+  direction, and velocity plus yaw with vx < 0 drives astern (issue 10).
 
 Each parser returns an action (a callable taking the Navigator) or raises ValueError for
 implausible input (non-finite, over 50 m/s); None for a message Rover would ignore.
@@ -26,8 +27,6 @@ from typing import Callable, Optional
 
 from usv_companion.mavlink import dialect as d
 from usv_companion.mavlink import messages as mm
-
-from . import guided
 
 POS_IGNORE = 0b111
 VEL_IGNORE = 0b111 << 3
@@ -56,37 +55,33 @@ def acc_refused(mask: int) -> bool:
     return not mask & ACC_IGNORE
 
 
-def from_global_int(msg, now_us: int, origin: tuple[float, float], speed_default: float) -> Optional[Action]:
-    """An action for the Navigator from SET_POSITION_TARGET_GLOBAL_INT (None: ignored)."""
-    if msg.coordinate_frame not in GLOBAL_FRAMES:
-        raise ValueError(f"unsupported frame {msg.coordinate_frame}")
-    m = msg.type_mask
-    use_pos, use_vel = not m & POS_IGNORE, not m & VEL_IGNORE
+def _heading_speed(m: int, vx: float, vy: float, yaw: float, yaw_rate: float, now_us: int,
+                   speed_default: float, yaw_offset: float = 0.0) -> Optional[Action]:
+    """Rover's velocity/yaw/yaw-rate targets (both messages): the velocity's direction and
+    length (at most the mode's default speed) become a heading and a forward speed; a yaw
+    replaces the heading; with a velocity and a yaw or yaw rate a negative vx means astern,
+    whatever the frame (Rover's speed_dir). `yaw_offset` rotates body-frame headings."""
+    use_vel = not m & VEL_IGNORE
     use_yaw = not m & d.POSITION_TARGET_TYPEMASK_YAW_IGNORE
     use_rate = not m & d.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
-    if use_pos and not valid_latlon(msg.lat_int, msg.lon_int):
-        raise ValueError(f"latitude/longitude out of range ({msg.lat_int}, {msg.lon_int})")
     heading, speed = 0.0, 0.0
     if use_vel:
-        _finite(msg.vx, msg.vy)
-        if math.hypot(msg.vx, msg.vy) > MAX_SPEED:
+        _finite(vx, vy)
+        if math.hypot(vx, vy) > MAX_SPEED:
             raise ValueError("velocity beyond 50 m/s")
-        speed = min(math.hypot(msg.vx, msg.vy), speed_default)
-        heading = math.atan2(msg.vy, msg.vx)
+        speed = min(math.hypot(vx, vy), speed_default)
+        heading = math.atan2(vy, vx) + yaw_offset
     if use_yaw:
-        _finite(msg.yaw)
-        heading = msg.yaw
+        _finite(yaw)
+        heading = yaw + yaw_offset
     rate = 0.0
     if use_rate:
-        _finite(msg.yaw_rate)
-        rate = msg.yaw_rate
-    if use_vel and (use_yaw or use_rate) and msg.vx < 0:
+        _finite(yaw_rate)
+        rate = yaw_rate
+    if use_vel and (use_yaw or use_rate) and vx < 0:
         speed = -speed                                   # Rover: negative vx with a yaw = astern
     if acc_refused(m):
         return None
-    if use_pos:
-        n, e = mm.global_to_local(origin[0], origin[1], msg.lat_int / 1e7, msg.lon_int / 1e7)
-        return lambda nav: nav.guided_location(n, e)
     if use_vel and not use_rate:
         return lambda nav: nav.guided_heading_speed(heading, speed, now_us)
     if use_vel and use_rate:
@@ -98,7 +93,22 @@ def from_global_int(msg, now_us: int, origin: tuple[float, float], speed_default
     return None
 
 
-def from_local_ned(msg, now_us: int, state: tuple) -> Optional[Action]:
+def from_global_int(msg, now_us: int, origin: tuple[float, float], speed_default: float) -> Optional[Action]:
+    """An action for the Navigator from SET_POSITION_TARGET_GLOBAL_INT (None: ignored)."""
+    if msg.coordinate_frame not in GLOBAL_FRAMES:
+        raise ValueError(f"unsupported frame {msg.coordinate_frame}")
+    m = msg.type_mask
+    if not m & POS_IGNORE:
+        if not valid_latlon(msg.lat_int, msg.lon_int):
+            raise ValueError(f"latitude/longitude out of range ({msg.lat_int}, {msg.lon_int})")
+        if acc_refused(m):
+            return None
+        n, e = mm.global_to_local(origin[0], origin[1], msg.lat_int / 1e7, msg.lon_int / 1e7)
+        return lambda nav: nav.guided_location(n, e)
+    return _heading_speed(m, msg.vx, msg.vy, msg.yaw, msg.yaw_rate, now_us, speed_default)
+
+
+def from_local_ned(msg, now_us: int, state: tuple, speed_default: float) -> Optional[Action]:
     """An action for the Navigator from SET_POSITION_TARGET_LOCAL_NED (None: ignored).
 
     `state` is the boat's (north, east, yaw, ...) at receipt, for the offset and body frames."""
@@ -106,19 +116,12 @@ def from_local_ned(msg, now_us: int, state: tuple) -> Optional[Action]:
     if frame not in LOCAL_FRAMES:
         raise ValueError(f"unsupported frame {frame}")
     m = msg.type_mask
-    use_pos, use_vel = not m & POS_IGNORE, not m & VEL_IGNORE
     body = frame in (d.MAV_FRAME_BODY_NED, d.MAV_FRAME_BODY_OFFSET_NED)
-    t = guided.Target(t_us=now_us)
-    if use_vel:
-        _finite(msg.vx, msg.vy)
-        if math.hypot(msg.vx, msg.vy) > MAX_SPEED:
-            raise ValueError("velocity beyond 50 m/s")
-        t.vn, t.ve, t.body = msg.vx, msg.vy, body
-    elif use_pos:
+    n, e, yaw = state[0], state[1], state[2]
+    if not m & POS_IGNORE:
         _finite(msg.x, msg.y)
-        n, e, yaw = state[0], state[1], state[2]
         if frame == d.MAV_FRAME_LOCAL_NED:
-            tn, te = msg.x, msg.y
+            tn, te = msg.x, msg.y                        # from the EKF origin
         elif body:
             c, s = math.cos(yaw), math.sin(yaw)
             tn, te = n + msg.x * c - msg.y * s, e + msg.x * s + msg.y * c
@@ -127,12 +130,5 @@ def from_local_ned(msg, now_us: int, state: tuple) -> Optional[Action]:
         if acc_refused(m):
             return None
         return lambda nav: nav.guided_location(tn, te)
-    else:
-        t.vn, t.ve = 0.0, 0.0
-    if not m & d.POSITION_TARGET_TYPEMASK_YAW_IGNORE:
-        _finite(msg.yaw)
-        t.yaw = msg.yaw
-    elif not m & d.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE:
-        _finite(msg.yaw_rate)
-        t.yaw_rate = msg.yaw_rate
-    return lambda nav: nav.guided_velocity(t)
+    return _heading_speed(m, msg.vx, msg.vy, msg.yaw, msg.yaw_rate, now_us, speed_default,
+                          yaw if body else 0.0)
