@@ -19,7 +19,9 @@ def test_shipped_scenarios_load(path):
 @pytest.mark.parametrize("path", sorted(VESSELS.glob("*.yaml")), ids=lambda p: p.stem)
 def test_shipped_vessels_load(path):
     v = load_vessel(path)
-    assert v.model.m11 == 1.956 and v.separation_m == 0.07
+    assert v.name == path.stem and v.separation_m > 0 and v.max_forward_n > 0
+    if path.stem.startswith("paper_usv"):                  # Table II and B of the paper
+        assert v.model.m11 == 1.956 and v.separation_m == 0.07
 
 
 def test_degrees_become_radians_and_hull_margin_sets_inflation():

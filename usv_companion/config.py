@@ -359,5 +359,11 @@ def _truth(p: Section) -> PlantTruth:
     sc.done()
     cn, ce = _velocity(p, "current")
     tau = p.number("thruster_time_constant_s", 0.0, minimum=0.0)
+    yaw_ref = 0.0
+    if p.has("speed_dependent_yaw"):               # ArduPilot's motorboat: no yaw without speed
+        sdy = p.section("speed_dependent_yaw")
+        yaw_ref = sdy.number("reference_speed_mps", positive=True)
+        sdy.done()
     p.done()
-    return PlantTruth(scale=scale, thruster_time_constant_s=tau, current_n=cn, current_e=ce)
+    return PlantTruth(scale=scale, thruster_time_constant_s=tau, current_n=cn, current_e=ce,
+                      yaw_reference_speed_mps=yaw_ref)

@@ -76,6 +76,7 @@ class PlantTruth:
     thruster_time_constant_s: float = 0.0
     current_n: float = 0.0
     current_e: float = 0.0
+    yaw_reference_speed_mps: float = 0.0             # > 0: yaw moment scaled by vx / this (motorboat)
 
 
 @dataclass(frozen=True)

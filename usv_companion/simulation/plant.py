@@ -1,6 +1,13 @@
 """The simulated vessel's truth: Eq. 26 integrated by fixed-step RK4, propellers with a
 first-order lag and saturation, and a water current. Its parameters are the plant's own, so a
-controller tested against it meets model error rather than a copy of itself."""
+controller tested against it meets model error rather than a copy of itself.
+
+Speed-dependent yaw (`yaw_reference_speed_mps` > 0, the scenario's `plant.speed_dependent_yaw`):
+the propellers' yaw moment is scaled by vx / v_ref, so it is Eq. 26's at the forward speed v_ref,
+zero at rest (the boat cannot pivot) and reversed astern. This is how ArduPilot's motorboat SITL
+model (libraries/SITL/SIM_Sailboat.cpp) turns: its yaw rate is that of a circle driven at the
+current forward speed, proportional to it and to the sign of it. Disturbance moments are not
+scaled."""
 
 from __future__ import annotations
 
@@ -20,6 +27,7 @@ class PlantParams:
     thruster_time_constant_s: float = 0.0
     current_n: float = 0.0
     current_e: float = 0.0
+    yaw_reference_speed_mps: float = 0.0     # > 0: speed-dependent yaw (see the module docstring)
 
 
 class Plant:
@@ -61,7 +69,10 @@ class Plant:
         m = p.model
         cn, ce = (p.current_n, p.current_e) if current is None else current
         self.current = (cn, ce)
-        self.state = _rk4(self.state, dt, m, f + fx, T + mz, fy, cn, ce)
+        if p.yaw_reference_speed_mps > 0.0:
+            self.state = _rk4(self.state, dt, m, f + fx, mz, fy, cn, ce, T / p.yaw_reference_speed_mps)
+        else:
+            self.state = _rk4(self.state, dt, m, f + fx, T + mz, fy, cn, ce)
 
     @property
     def pose(self) -> tuple[float, float, float]:
@@ -75,11 +86,12 @@ class Plant:
         return vx * c - vy * s + cn, vx * s + vy * c + ce
 
 
-def _rk4(x, dt, m, f, T, sway_force, cn, ce):
-    """One classical Runge-Kutta step of Eqs. 25-26 plus current and a sway disturbance."""
+def _rk4(x, dt, m, f, T, sway_force, cn, ce, T_per_speed=0.0):
+    """One classical Runge-Kutta step of Eqs. 25-26 plus current and a sway disturbance; the yaw
+    moment is T + T_per_speed * vx (the speed-dependent yaw; 0: a constant T)."""
     def d(yaw, vx, vy, w):
         c, s = math.cos(yaw), math.sin(yaw)
-        ax, ay, aw = body_accelerations(m, vx, vy, w, f, T)
+        ax, ay, aw = body_accelerations(m, vx, vy, w, f, T + T_per_speed * vx if T_per_speed else T)
         return vx * c - vy * s + cn, vx * s + vy * c + ce, w, ax, ay + sway_force / m.m22, aw
     n, e, yaw, vx, vy, w = x
     h = 0.5 * dt
@@ -97,5 +109,6 @@ def plant_for(scenario: Scenario) -> Plant:
     truth = scenario.truth
     tau = truth.thruster_time_constant_s or v.thruster_time_constant_s
     params = PlantParams(v.model.scaled(**truth.scale), v.separation_m, v.max_forward_n,
-                         v.max_reverse_n, tau, truth.current_n, truth.current_e)
+                         v.max_reverse_n, tau, truth.current_n, truth.current_e,
+                         truth.yaw_reference_speed_mps)
     return Plant(params, scenario.start_north, scenario.start_east, scenario.start_yaw)
