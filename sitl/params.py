@@ -1,5 +1,9 @@
 """The vehicle's parameter table: Rover-like names and defaults plus live SIM_* parameters.
 
+The system ids and the arming checks are named as in the Rover version the SITL plays
+(`sitl.rover_version`, sitl/version.py): MAV_SYSID, MAV_GCS_SYSID(_HI) and ARMING_SKIPCHK from
+4.7, SYSID_THISMAV, SYSID_MYGCS and ARMING_CHECK before.
+
 Values are floats on the wire (PARAM_VALUE carries a float and a MAV_PARAM_TYPE); integer
 parameters are rounded on set. Setting an unknown name, a read-only parameter, a non-finite or an
 out-of-range value is refused: the value stays as it was.
