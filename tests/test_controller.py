@@ -1,5 +1,5 @@
 """Sliding-mode laws (Eqs. 27-35): the reaching condition holds on the nominal model, which
-checks the lateral input coefficient b (the sign trap of NOTES.md) and the drift term A."""
+checks the lateral input coefficient b (the sign trap of docs/paper-notes.md, 3) and the drift term A."""
 
 import math
 

@@ -1,5 +1,5 @@
 """The two ODE fields: Lyapunov decrease (Eqs. 23-24, Lemma 2), invariance of the ellipse,
-direction of rotation, bounded phase rate late in a run (NOTES item 1), target velocity."""
+direction of rotation, bounded phase rate late in a run (docs/paper-notes.md, 2.1), target velocity."""
 
 import math
 

@@ -16,7 +16,7 @@ Surge (Eqs. 28-31), S1 = vx~ + lam1 int vx~; with m11 vx' = f + m22 vy w - d1 g1
     k_x = delta (|m11 (v_xd' - lam1 vx~)| + |m22 vy w| + d1 |vx|^a1) + (1 + delta) m11 eta1
 so that S1 S1' <= -eta1 |S1| under a relative parameter error delta.
 
-Lateral (Eqs. 32-35), the second-order surface (NOTES.md item 2)
+Lateral (Eqs. 32-35), the second-order surface (docs/paper-notes.md, 2.2)
     S2 = vy~' + 2 lam2 vy~ + lam2^2 int vy~,   vy~' = vy' - v_yd'
 with vy' from the model (it carries no input: the vessel is underactuated). Its derivative
     S2' = vy'' - v_yd'' + 2 lam2 vy~' + lam2^2 vy~

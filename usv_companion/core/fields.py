@@ -6,7 +6,7 @@
 - `LimitCycleField` (Eqs. 7-9, 14-17): x_dot = h(x, t) - k(t) x ell(x, t) relative to the
   ellipse centre, plus the centre's velocity (x_o_dot, y_o_dot). h is the motion of a particle
   on the moving, rotating ellipse (Eq. 16). The paper's phase factor (Omega + Omega_dot t) grows
-  with absolute time t; the phase rate used here is Omega(t) itself (NOTES.md item 1), which is
+  with absolute time t; the phase rate used here is Omega(t) itself (docs/paper-notes.md, 2.1), which is
   bounded by Omega_bar and keeps the ellipse invariant exactly.
 
 In NED, Omega > 0 (the paper's "CCW", from x toward y) turns clockwise on a north-up map.

@@ -69,7 +69,7 @@ class PlannerConfig:
     cycle_gain: float = 0.04           # k_bar on limit cycles
     cycle_rate: float = 0.05           # Omega_bar (rad/s), magnitude (paper mode, or fraction 0)
     transition_s: float = 0.2          # ramp and blend period (paper Section 4)
-    speed_cap_mps: float = 1.2         # desired-speed cap, direction kept (paper-notes item 4)
+    speed_cap_mps: float = 1.2         # desired-speed cap, direction kept (docs/paper-notes.md, 2.4)
     inflation_m: float = 0.0           # added to both semi-axes (hull half-length + margin)
     dwell_s: float = 1.0
     reengage_shrink: float = 0.95
