@@ -1,0 +1,97 @@
+"""Signals for the fit: uniform resampling, Savitzky-Golay smoothing, the modulating kernel
+and the propeller lag. Plain numpy.
+
+Velocities come from a Savitzky-Golay fit of the poses (a local polynomial, not raw
+differences). Accelerations are never differentiated twice: the equations of motion are
+filtered with a smooth kernel k that vanishes with its derivative at both ends, so that
+k * dv/dt = k' * v exactly (integration by parts, the "modulating function" method); the
+forces and the nonlinear terms are filtered with the same k, which keeps the filtered
+equations consistent.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def segments(t: np.ndarray, max_gap_factor: float = 3.0) -> list[tuple[int, int]]:
+    """[start, stop) index ranges without gaps longer than `max_gap_factor` x the median step."""
+    if len(t) < 2:
+        return [(0, len(t))] if len(t) else []
+    dt = np.diff(t)
+    step = float(np.median(dt))
+    cuts = np.nonzero(dt > max_gap_factor * step)[0] + 1
+    bounds = [0, *cuts.tolist(), len(t)]
+    return [(a, b) for a, b in zip(bounds, bounds[1:]) if b > a]
+
+
+def resample(t: np.ndarray, dt: float, *signals: np.ndarray, hold: tuple[np.ndarray, ...] = ()):
+    """Values on the uniform grid t0, t0 + dt, ... <= t[-1]: `signals` linearly interpolated,
+    `hold` signals held from the last sample at or before each grid time (commands)."""
+    grid = t[0] + dt * np.arange(int(math.floor((t[-1] - t[0]) / dt + 1e-9)) + 1)
+    lin = [np.interp(grid, t, s) for s in signals]
+    idx = np.clip(np.searchsorted(t, grid + 1e-9 * dt, side="right") - 1, 0, len(t) - 1)
+    held = [h[idx] for h in hold]
+    return grid, lin, held
+
+
+def savgol_weights(half: int, order: int, deriv: int, dt: float) -> np.ndarray:
+    """Convolution weights (length 2 half + 1) of the `deriv`-th derivative at the centre of a
+    least-squares polynomial of degree `order` (Savitzky-Golay)."""
+    if order >= 2 * half + 1:
+        raise ValueError("Savitzky-Golay window too short for its order")
+    x = np.arange(-half, half + 1, dtype=float)
+    V = np.vander(x, order + 1, increasing=True)          # columns x^0 .. x^order
+    coef = np.linalg.pinv(V)[deriv] * math.factorial(deriv) / dt ** deriv
+    return coef[::-1]                                      # for np.convolve
+
+
+def savgol(x: np.ndarray, half: int, order: int, deriv: int, dt: float) -> np.ndarray:
+    """Savitzky-Golay filter; the first and last `half` samples are NaN."""
+    out = np.full(len(x), np.nan)
+    if len(x) >= 2 * half + 1:
+        out[half:len(x) - half] = np.convolve(x, savgol_weights(half, order, deriv, dt), mode="valid")
+    return out
+
+
+def modulating_kernel(half: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """(k, k') sampled at offsets -half..half: k = cos^4 on its support, integrating to 1,
+    and its time derivative. Both vanish at the ends."""
+    width = 2.0 * (half + 1) * dt
+    tau = np.arange(-half, half + 1) * dt
+    c, s = np.cos(np.pi * tau / width), np.sin(np.pi * tau / width)
+    k = c ** 4
+    dk = -4.0 * (np.pi / width) * c ** 3 * s
+    area = k.sum() * dt
+    return k / area, dk / area
+
+
+def filtered(x: np.ndarray, kernel: np.ndarray, dt: float) -> np.ndarray:
+    """∫ kernel(τ) x(t - τ) dτ at the samples where the kernel fits (length len(x) - 2 half)."""
+    return np.convolve(x, kernel * dt, mode="valid")
+
+
+def lagged(u: np.ndarray, tau: float, dt: float) -> np.ndarray:
+    """Force of a first-order propeller lag at the sample instants, for a command held
+    (zero-order) from each sample to the next, starting from rest. With tau = 0 the force at
+    a sample is the mean of the commands on either side of it (a step at that instant)."""
+    if tau <= 1e-6:
+        prev = np.concatenate(([0.0], u[:-1]))
+        return 0.5 * (prev + u)
+    a = math.exp(-dt / tau)
+    # mean over each interval [t_k, t_k+1] of the lagged force, then averaged to the samples
+    state = np.empty(len(u))
+    s = 0.0
+    b = 1.0 - a
+    for k, v in enumerate(u.tolist()):
+        state[k] = s
+        s = a * s + b * v
+    mean = u + (state - u) * (tau / dt) * b          # interval means
+    prev = np.concatenate(([0.0], mean[:-1]))
+    return 0.5 * (prev + mean)
+
+
+def signed_power(v: np.ndarray, alpha: float) -> np.ndarray:
+    return np.sign(v) * np.abs(v) ** alpha
