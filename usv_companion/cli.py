@@ -46,6 +46,9 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("log", help="the .jsonl decision log of a run")
     pl.add_argument("--truth", help="SITL truth JSON of the same run (true path)")
     pl.add_argument("-o", "--output", help="PNG path (default: beside the log)")
+
+    from .identify.cli import add_parsers as add_identify
+    add_identify(sub)
     return p
 
 
@@ -62,6 +65,9 @@ def main(argv=None) -> int:
             return _demo(args)
         if args.command == "plot":
             return _plot(args)
+        if args.command == "identify":
+            from .identify.cli import run as identify
+            return identify(args)
     except ConfigError as exc:
         print(f"usv-companion: bad input: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -175,6 +175,11 @@ class _Velocity:
             self.hist.popleft()
 
     @property
+    def yaw(self) -> float:
+        """The last heading, unwrapped (continuous across +-pi)."""
+        return self._yaw_unwrapped if self._yaw_unwrapped is not None else 0.0
+
+    @property
     def span_s(self) -> float:
         return self.hist[-1][0] - self.hist[0][0] if len(self.hist) > 1 else 0.0
 
@@ -316,7 +321,10 @@ class ExcitationProgram:
             if m.kind == "zigzag":
                 if elapsed < m.lead_in_s:
                     return self._clip(m.thrust, m.thrust)
-                dev = wrap_angle(pose.yaw - p.heading)
+                dev = self.vel.yaw - p.heading       # unwrapped: a full turn is not 0
+                if abs(dev) > 4.0 * m.angle_rad:
+                    self._event(t, "zig-zag overshoot: the differential does not check the yaw")
+                    return self._enter(t, "coast")
                 if p.turn_sign * dev >= m.angle_rad:
                     p.turn_sign = -p.turn_sign
                     p.flips += 1
@@ -333,7 +341,7 @@ class ExcitationProgram:
         p, m = self.p, self.manoeuvre
         p.turn_sign = 1.0 if m.direction == "starboard" else -1.0
         p.flips = 0
-        p.heading = pose.yaw                     # the zig-zag's base course
+        p.heading = self.vel.yaw                 # the zig-zag's base course (unwrapped)
         return self._enter(t, "execute")
 
     def _advance_manoeuvre(self, t: Optional[float]):
@@ -401,10 +409,11 @@ class ExcitationProgram:
         cmd = ThrustCommand(fp, fs, v.thrusters.command(fp), v.thrusters.command(fs))
         m = self.manoeuvre
         phase = self.p.phase
-        label = m.label if (m is not None and phase not in ("done", "stopped")) else phase
+        mode = f"identify:{self.p.index}:{m.label}:{phase}" if (m is not None and self.stopped is None) \
+            else f"identify:{phase}"
         vn, ve, w = self.vel.rates()
         c, s = math.cos(pose.yaw), math.sin(pose.yaw)
-        status = Status(t=t, mode=f"identify:{self.p.index}:{label}:{phase}", obstacle_id=None,
+        status = Status(t=t, mode=mode, obstacle_id=None,
                         direction=None, desired_vn=0.0, desired_ve=0.0, surge_force_n=fp + fs,
                         yaw_moment_nm=(fp - fs) * v.separation_m / 2.0, s1=0.0, s2=0.0,
                         saturated=False, distance_to_target_m=math.nan, switched=False,

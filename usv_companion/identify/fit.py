@@ -36,9 +36,9 @@ import numpy as np
 
 from ..core.model import ModelParams
 from ..core.vessel import Vessel
-from .flightlog import FlightLog, LogError, manoeuvre_of
-from .smoothing import (filtered, lagged, modulating_kernel, resample, savgol, segments,
-                        signed_power)
+from .flightlog import FlightLog, LogError, manoeuvre_of, phase_of
+from .smoothing import (filtered, interval_means, lagged, modulating_kernel, resample, savgol,
+                        segments, signed_power, velocity_kernel)
 
 LINEAR = ("m11", "m22", "m33", "d1", "d2", "d3")
 OUTER = ("alpha1", "alpha2", "alpha3", "current_n", "current_e", "time_constant_s")
@@ -48,6 +48,7 @@ ACCEL_UNITS = {"surge": "m/s^2", "sway": "m/s^2", "yaw": "rad/s^2"}
 NEEDS = {"m11": ("surge",), "d1": ("surge",), "alpha1": ("surge",),
          "m22": ("sway", "yaw"), "d2": ("sway",), "alpha2": ("sway",),
          "m33": ("yaw",), "d3": ("yaw",), "alpha3": ("yaw",)}
+CLOSED_LOOP_PHASES = ("return", "align")
 BOUNDS = {"alpha1": (0.8, 3.0), "alpha2": (0.8, 3.0), "alpha3": (0.8, 3.0),
           "current_n": (-2.0, 2.0), "current_e": (-2.0, 2.0), "time_constant_s": (0.0, 2.0)}
 
@@ -60,6 +61,7 @@ class FitSettings:
     estimate_current: bool = True
     estimate_lag: bool = True
     hold_out: Optional[str] = None    # manoeuvre label (or index) kept out for validation; "" none
+    closed_loop: bool = False         # also fit the program's closed-loop phases (return, align)
     max_iterations: int = 40
     poor_relative: float = 0.25       # 95 % half-width / value above this: poorly identified
     poor_alpha: float = 0.15          # 95 % half-width of an alpha above this: poorly identified
@@ -124,7 +126,7 @@ class _Segment:
     cmd_offset: int = 0               # port/stbd start this many samples before t
 
 
-def _prepare(log: FlightLog, settings: FitSettings, exclude: Optional[str]) -> tuple[list[_Segment], float, int]:
+def _prepare(log: FlightLog, settings: FitSettings, exclude: Optional[str]) -> tuple[list[_Segment], float, int, int]:
     if len(log) < 10:
         raise LogError(log.source, f"only {len(log)} pose samples: nothing to fit")
     dt = float(np.median(np.diff(log.t)))
@@ -135,6 +137,10 @@ def _prepare(log: FlightLog, settings: FitSettings, exclude: Optional[str]) -> t
     keep = np.ones(len(log), dtype=bool)
     if exclude:
         keep &= np.array([manoeuvre_of(lb) != exclude for lb in log.label])
+    if not settings.closed_loop:
+        # where the program steers on the measured pose its commands answer the pose noise,
+        # which would bias the fit (the lag most): open-loop phases only
+        keep &= np.array([phase_of(lb) not in CLOSED_LOOP_PHASES for lb in log.label])
     out = []
     for a, b in segments(log.t):
         # runs of kept samples inside the gap-free segment
@@ -158,14 +164,16 @@ def _prepare(log: FlightLog, settings: FitSettings, exclude: Optional[str]) -> t
     if not out:
         raise LogError(log.source, "no stretch of the log is long enough to fit "
                        f"(need {2 * (h_sg + h_k) + 10} consecutive pose samples)")
-    return out, dt, h_k
+    return out, dt, h_k, h_sg
 
 
 class _Problem:
     """Filtered regressors for given outer parameters; the weighted linear solve."""
 
-    def __init__(self, segs: list[_Segment], dt: float, h_k: int, separation: float, decimate: int):
+    def __init__(self, segs: list[_Segment], dt: float, h_k: int, separation: float, decimate: int,
+                 h_sg: int):
         self.segs, self.dt, self.h_k, self.B = segs, dt, h_k, separation
+        self.h_sg_kernel = velocity_kernel(h_sg, 3, dt)
         self.k, self.dk = modulating_kernel(h_k, dt)
         self.step = decimate if decimate > 0 else max(1, h_k // 4)
         self._lag_cache: dict = {}
@@ -189,9 +197,10 @@ class _Problem:
                 self._lag_cache.clear()
             f_all, T_all = [], []
             for s in self.segs:
-                off = s.cmd_offset
-                fp = lagged(s.port, tau, self.dt)[off:off + len(s.t)]
-                fs = lagged(s.stbd, tau, self.dt)[off:off + len(s.t)]
+                # interval-mean forces, smoothed as the velocities were (same samples as s.t)
+                h = self.h_sg_kernel
+                fp = np.convolve(interval_means(s.port, tau, self.dt)[:-1], h, mode="valid")
+                fs = np.convolve(interval_means(s.stbd, tau, self.dt)[:-1], h, mode="valid")
                 f_all.append(self._dec(filtered(fp + fs, self.k, self.dt)))
                 T_all.append(self._dec(filtered((fp - fs) * self.B / 2.0, self.k, self.dt)))
             self._lag_cache[key] = (np.concatenate(f_all), np.concatenate(T_all))
@@ -443,8 +452,8 @@ def fit(log: FlightLog, prior: Vessel, settings: FitSettings = FitSettings(),
     limits and the values kept for what the log cannot identify. `force_scale` says whether
     the log's forces are measured newtons (a bollard-pull thruster curve) or nominal."""
     hold = _hold_out_label(log, settings.hold_out)
-    segs, dt, h_k = _prepare(log, settings, hold)
-    prob = _Problem(segs, dt, h_k, prior.separation_m, settings.decimate)
+    segs, dt, h_k, h_sg = _prepare(log, settings, hold)
+    prob = _Problem(segs, dt, h_k, prior.separation_m, settings.decimate, h_sg)
     excited = _excitation(prob, segs, prior)
     warnings = []
     if not excited["surge"][0]:

@@ -84,6 +84,17 @@ def _yaw_rate(vessel: Vessel, port: float, stbd: float, limit_s: float = 60.0) -
     return r, next((k * dt for k, x in enumerate(rates) if x >= 0.95 * r), limit_s)
 
 
+def _zigzag_checks(vessel: Vessel, m: Manoeuvre) -> bool:
+    """Does the prior model complete the zig-zag without overshooting (predicted)?"""
+    cfg = ExcitationConfig(manoeuvres=(m,), start=(0.0, 0.0), fence_margin_m=0.0)
+    big = 1e4
+    program = ExcitationProgram(cfg, vessel, ((-big, -big), (big, -big), (big, big), (-big, big)))
+    fly(program, vessel, (0.0, 0.0, m.heading_rad or 0.0), Conditions(control_period_s=0.05, plant_dt_s=0.01),
+        m.duration_s + 60.0)
+    return not any(what.startswith("zig-zag overshoot") for _, _, _, what in program.events) \
+        and program.stopped == "complete"
+
+
 def design(vessel: Vessel, request: PlanRequest) -> Plan:
     """The manoeuvres for `vessel` inside `request.fence` (see the module docstring)."""
     fence = tuple((float(n), float(e)) for n, e in request.fence)
@@ -100,10 +111,15 @@ def design(vessel: Vessel, request: PlanRequest) -> Plan:
     top = levels[-1]
     t95_top, v_top, coast_top = _settle_time(vessel, top)
     length = vessel.length_m
-    margin = 1.5 * coast_top + length
     arrive = max(1.0, 2.0 * length)
     heading = best_heading(fence, *start)
     room = min(free_run(fence, *start, heading), free_run(fence, *start, heading + math.pi))
+    margin = 1.5 * coast_top + length
+    if margin > 0.35 * room:
+        notes.append(f"the vessel file predicts {coast_top:.1f} m to stop from full speed; the fence margin "
+                     f"is capped at {0.35 * room:.1f} m: watch the first runs, and stop the boat by radio "
+                     "if it coasts on")
+        margin = 0.35 * room
     usable = room - margin
     if usable < 2.0 * length:
         raise ValueError(f"the fence is too small for this vessel: {room:.1f} m of free run from the "
@@ -119,13 +135,13 @@ def design(vessel: Vessel, request: PlanRequest) -> Plan:
             notes.append(f"runs at {100 * L:.0f} % end before the speed settles (the fence allows "
                          f"{usable:.0f} m); a longer fence gives better d1 and alpha1")
         for h in (heading, heading + math.pi):
-            ms.append(Manoeuvre("run", L, duration_s=round(dur, 2), heading_rad=round(h % (2 * math.pi), 4)))
+            ms.append(Manoeuvre("run", L, duration_s=round(dur, 2), heading_rad=_deg(h)))
     reverse = vessel.max_reverse_n > 0.0
     if reverse:
         L = min(0.6, cap)
         t95, vss, _ = _settle_time(vessel, -L)
         dur = max(min(2.0 * t95 + 1.0, usable / max(vss, 1e-6) + 0.5 * t95), 1.0)
-        ms.append(Manoeuvre("run", -L, duration_s=round(dur, 2), heading_rad=round(heading % (2 * math.pi), 4)))
+        ms.append(Manoeuvre("run", -L, duration_s=round(dur, 2), heading_rad=_deg(heading)))
     turn_levels = levels[:-1] if len(levels) > 1 else levels
     for L in turn_levels[-2:]:
         diff = 0.5 * L
@@ -133,12 +149,27 @@ def design(vessel: Vessel, request: PlanRequest) -> Plan:
         dur = min(max(1.5 * 2.0 * math.pi / max(r, 1e-3) + t95, 5.0), 90.0)
         for d in ("starboard", "port"):
             ms.append(Manoeuvre("turn", L, differential=diff, direction=d, duration_s=round(dur, 2)))
-    zz = levels[len(levels) // 2]
-    t95, vss, _ = _settle_time(vessel, zz)
-    zz_dur = min(max(usable / max(vss, 1e-6), 4.0 * t95), 120.0)
-    ms.append(Manoeuvre("zigzag", zz, differential=min(0.5 * zz, cap - zz) if cap > zz else 0.5 * zz,
-                        lead_in_s=round(min(t95, 0.3 * zz_dur), 2), duration_s=round(zz_dur, 2),
-                        angle_rad=math.radians(10.0), switches=6, heading_rad=round(heading % (2 * math.pi), 4)))
+    zigzag = None
+    # the least differential that checks the yaw (a directionally unstable hull needs the inner
+    # propeller reversed), at the middle thrust level, else at the lowest
+    for zz in dict.fromkeys((levels[len(levels) // 2], levels[0])):
+        t95, vss, _ = _settle_time(vessel, zz)
+        zz_dur = min(max(0.8 * usable / max(vss, 1e-6), 4.0 * t95), 120.0)
+        diffs = sorted({round(min(x, cap), 3) for x in (0.5 * zz, zz, 2.0 * zz, 1.0)})
+        for diff in diffs if reverse else [x for x in diffs if x <= zz]:
+            cand = Manoeuvre("zigzag", zz, differential=diff, lead_in_s=round(min(t95, 0.3 * zz_dur), 2),
+                             duration_s=round(zz_dur, 2), angle_rad=math.radians(10.0), switches=6,
+                             heading_rad=_deg(heading))
+            if _zigzag_checks(vessel, cand):
+                zigzag = cand
+                break
+        if zigzag is not None:
+            break
+    if zigzag is None:
+        notes.append("the vessel file's model does not answer a 10/10 zig-zag (the differential does not "
+                     "check its yaw within 40 degrees): the zig-zag is left out")
+    else:
+        ms.append(zigzag)
     if reverse:
         diff = min(0.5, cap)
         r, t95 = _yaw_rate(vessel, diff, -diff)
@@ -187,3 +218,8 @@ def default_fence(vessel: Vessel) -> tuple:
 
 def with_manoeuvres(plan: Plan, manoeuvres: Sequence[Manoeuvre]) -> Plan:
     return dataclasses.replace(plan, config=dataclasses.replace(plan.config, manoeuvres=tuple(manoeuvres)))
+
+
+def _deg(heading: float) -> float:
+    """A heading rounded to 0.1 degree (so that the mission file reads cleanly)."""
+    return math.radians(round(math.degrees(heading) % 360.0, 1))

@@ -73,24 +73,33 @@ def filtered(x: np.ndarray, kernel: np.ndarray, dt: float) -> np.ndarray:
     return np.convolve(x, kernel * dt, mode="valid")
 
 
-def lagged(u: np.ndarray, tau: float, dt: float) -> np.ndarray:
-    """Force of a first-order propeller lag at the sample instants, for a command held
-    (zero-order) from each sample to the next, starting from rest. With tau = 0 the force at
-    a sample is the mean of the commands on either side of it (a step at that instant)."""
+def interval_means(u: np.ndarray, tau: float, dt: float) -> np.ndarray:
+    """Mean force over each sampling interval [t_k, t_k+1] of a first-order propeller lag
+    (time constant tau, from rest) driven by commands held from each sample to the next."""
     if tau <= 1e-6:
-        prev = np.concatenate(([0.0], u[:-1]))
-        return 0.5 * (prev + u)
+        return np.asarray(u, dtype=float).copy()
     a = math.exp(-dt / tau)
-    # mean over each interval [t_k, t_k+1] of the lagged force, then averaged to the samples
+    b = 1.0 - a
     state = np.empty(len(u))
     s = 0.0
-    b = 1.0 - a
-    for k, v in enumerate(u.tolist()):
+    for k, v in enumerate(np.asarray(u, dtype=float).tolist()):
         state[k] = s
         s = a * s + b * v
-    mean = u + (state - u) * (tau / dt) * b          # interval means
-    prev = np.concatenate(([0.0], mean[:-1]))
-    return 0.5 * (prev + mean)
+    return u + (state - u) * (tau / dt) * b
+
+
+def lagged(u: np.ndarray, tau: float, dt: float) -> np.ndarray:
+    """The lagged force at the sample instants (the mean of the intervals either side; with
+    tau = 0, a step in the command counts half on each side)."""
+    mean = interval_means(u, tau, dt)
+    return 0.5 * (np.concatenate(([0.0], mean[:-1])) + mean)
+
+
+def velocity_kernel(half: int, order: int, dt: float) -> np.ndarray:
+    """The kernel h with which the Savitzky-Golay derivative of the positions equals h applied
+    to the interval-mean velocities (summation by parts): applied to interval-mean forces, it
+    smooths them exactly as the velocities were smoothed. Length 2 half, unit integral."""
+    return np.cumsum(savgol_weights(half, order, 1, dt))[:-1] * dt
 
 
 def signed_power(v: np.ndarray, alpha: float) -> np.ndarray:

@@ -1,0 +1,84 @@
+"""Shared pieces of the identification tests: flights in-process, and daemon-like logs of them.
+
+`daemon_logs(log, stem)` writes what the daemon records of such a flight: a `.tlog` (ODOMETRY
+from the autopilot, USV_EXACT_THRUST from the companion, both stamped with vehicle time, by the
+daemon's own TlogWriter) and a `.jsonl` decision log with one step record per pose.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import math
+from pathlib import Path
+
+from conftest import VESSELS
+from usv_companion.config import load_vessel
+from usv_companion.daemon.logs import TlogWriter
+from usv_companion.identify.flight import default_conditions, fly_plan
+from usv_companion.identify.plan import PlanRequest, default_fence, design
+from usv_companion.mavlink import dialect as d
+from usv_companion.mavlink.messages import yaw_quaternion
+
+COEFFICIENTS = ("m11", "m22", "m33", "d1", "d2", "d3", "alpha1", "alpha2", "alpha3")
+#: a user's first guess: every coefficient off by a factor, the powers off too
+GUESS = dict(m11=1.5, m22=0.7, m33=2.0, d1=0.6, d2=1.5, d3=0.6, alpha1=0.9, alpha2=1.1, alpha3=1.15)
+
+
+def vessel(name: str):
+    return load_vessel(VESSELS / f"{name}.yaml")
+
+
+def guessed(v):
+    """The vessel file a user would start from: geometry and thrusters right, model guessed."""
+    return dataclasses.replace(v, model=v.model.scaled(**GUESS))
+
+
+@functools.lru_cache(maxsize=None)
+def standard_flight(name: str, control_period_s: float = 0.02, seed: int = 1):
+    """The planned identification flight of a shipped vessel under the issue's conditions
+    (pose noise 3 mm / 0.15 deg, propeller lag, light current); cached per session."""
+    v = vessel(name)
+    plan = design(guessed(v), PlanRequest(default_fence(guessed(v))))
+    cond = dataclasses.replace(default_conditions(seed), control_period_s=control_period_s,
+                               plant_dt_s=min(0.01, control_period_s),
+                               thruster_time_constant_s=v.thruster_time_constant_s or 0.1)
+    log, truth, program = fly_plan(plan.config, v, plan.fence, cond)
+    return v, plan, log, truth, program
+
+
+def relative_errors(result, truth_model) -> dict:
+    """Per coefficient: relative error for m and d, absolute for alpha."""
+    out = {}
+    for n in COEFFICIENTS:
+        tv, ev = getattr(truth_model, n), result.estimates[n].value
+        out[n] = ev - tv if n.startswith("alpha") else (ev - tv) / tv
+    return out
+
+
+def daemon_logs(log, stem: Path, autopilot=(1, 1), companion=(1, 191)) -> tuple[Path, Path]:
+    """The flight as the daemon would have logged it (sitl_exact profile, step_every 1)."""
+    stem = Path(stem)
+    ap = d.MAVLink(None, srcSystem=autopilot[0], srcComponent=autopilot[1])
+    me = d.MAVLink(None, srcSystem=companion[0], srcComponent=companion[1])
+    tl = TlogWriter(stem.with_suffix(".tlog"))
+    nan21 = [math.nan] * 21
+    with open(stem.with_suffix(".jsonl"), "w") as js:
+        js.write(json.dumps({"type": "config", "mission": stem.name, "profile": "sitl_exact"}) + "\n")
+        for k in range(len(log)):
+            t = float(log.t[k])
+            us = int(round(t * 1e6))
+            odo = d.MAVLink_odometry_message(us, d.MAV_FRAME_LOCAL_NED, d.MAV_FRAME_BODY_FRD,
+                                             float(log.north[k]), float(log.east[k]), 0.0,
+                                             yaw_quaternion(float(log.yaw[k])), 0, 0, 0, 0, 0, 0,
+                                             nan21, nan21)
+            tl.packet(us, odo.pack(ap))
+            thr = d.MAVLink_usv_exact_thrust_message(us, 1, 1, 0, float(log.port_n[k]), float(log.starboard_n[k]))
+            tl.packet(us, thr.pack(me))
+            js.write(json.dumps({"type": "step", "t": t, "north": float(log.north[k]), "east": float(log.east[k]),
+                                 "yaw": float(log.yaw[k]), "port_n": float(log.port_n[k]),
+                                 "starboard_n": float(log.starboard_n[k]),
+                                 "mode": "identify:" + log.label[k] if log.label[k] else "idle"}) + "\n")
+    tl.close()
+    return stem.with_suffix(".tlog"), stem.with_suffix(".jsonl")
