@@ -57,8 +57,9 @@ def relative_errors(result, truth_model) -> dict:
     return out
 
 
-def daemon_logs(log, stem: Path, autopilot=(1, 1), companion=(1, 191)) -> tuple[Path, Path]:
-    """The flight as the daemon would have logged it (sitl_exact profile, step_every 1)."""
+def daemon_logs(log, stem: Path, autopilot=(1, 1), companion=(1, 191), thrust: str = "exact") -> tuple[Path, Path]:
+    """The flight as the daemon would have logged it (step_every 1): thrust as
+    USV_EXACT_THRUST (the sitl_exact profile) or as RC overrides (ardupilot_skid)."""
     stem = Path(stem)
     ap = d.MAVLink(None, srcSystem=autopilot[0], srcComponent=autopilot[1])
     me = d.MAVLink(None, srcSystem=companion[0], srcComponent=companion[1])
@@ -74,7 +75,10 @@ def daemon_logs(log, stem: Path, autopilot=(1, 1), companion=(1, 191)) -> tuple[
                                              yaw_quaternion(float(log.yaw[k])), 0, 0, 0, 0, 0, 0,
                                              nan21, nan21)
             tl.packet(us, odo.pack(ap))
-            thr = d.MAVLink_usv_exact_thrust_message(us, 1, 1, 0, float(log.port_n[k]), float(log.starboard_n[k]))
+            if thrust == "exact":
+                thr = d.MAVLink_usv_exact_thrust_message(us, 1, 1, 0, float(log.port_n[k]), float(log.starboard_n[k]))
+            else:
+                thr = d.MAVLink_rc_channels_override_message(1, 1, 1500, 65535, 1600, *([65535] * 5), *([0] * 10))
             tl.packet(us, thr.pack(me))
             js.write(json.dumps({"type": "step", "t": t, "north": float(log.north[k]), "east": float(log.east[k]),
                                  "yaw": float(log.yaw[k]), "port_n": float(log.port_n[k]),

@@ -26,7 +26,9 @@ def add_parsers(sub) -> None:
     p = isub.add_parser("plan", help="write a mission that flies the identification manoeuvres inside a geofence")
     p.add_argument("--vessel", required=True, help="vessel file: your first guess (sizes the manoeuvres; thruster curve, separation)")
     p.add_argument("--out", required=True, help="mission YAML to write")
-    p.add_argument("--fence", nargs="+", metavar="N,E", help="geofence vertices in local NED metres (default: a square sized to the vessel)")
+    p.add_argument("--fence", metavar='"N,E N,E N,E ..."',
+                   help="geofence vertices in local NED metres, one string (write --fence=\"-20,-20 20,-20 ...\" "
+                        "when it starts with a minus); default: a square sized to the vessel")
     p.add_argument("--start", metavar="N,E", help="where each manoeuvre starts (default: the fence's centroid)")
     p.add_argument("--levels", default="0.3,0.6,1.0", help="propeller commands of the runs (default 0.3,0.6,1.0)")
     p.add_argument("--max-command", type=float, default=1.0, help="cap on every propeller command (default 1)")
@@ -57,11 +59,37 @@ def add_parsers(sub) -> None:
     f.add_argument("--fixed-lag", action="store_true", help="keep the vessel file's thrusters.time_constant_s")
     f.add_argument("--no-plots", action="store_true", help="report without figures")
 
+    c = isub.add_parser("check", help="fly a scenario offline with the fitted file in the Pilot and the "
+                                      "scenario's vessel as the boat; compare with the scenario's own run")
+    c.add_argument("fitted", help="the fitted vessel file")
+    c.add_argument("--scenario", required=True, help="scenario YAML whose vessel is the true boat "
+                                                     "(e.g. config/scenarios/paper_sim_case1.yaml)")
+
 
 def run(args) -> int:
     if args.identify_command == "plan":
         return _plan(args)
+    if args.identify_command == "check":
+        return _check(args)
     return _fit(args)
+
+
+def _check(args) -> int:
+    from ..config import load_scenario
+    from .check import compare
+
+    res = compare(load_scenario(args.scenario), load_vessel(args.fitted))
+
+    def line(r):
+        seq = " -> ".join("target" if o is None else f"obstacle {o} ({d})" for o, d in r["sequence"])
+        caught = f"caught at {r['catch_time_s']:.2f} s" if r["caught"] else "not caught"
+        return f"{caught}; {seq}" + ("; COLLIDED" if r["collided"] else "")
+
+    print(f"{res['scenario']} with its own vessel:   {line(res['true'])}")
+    print(f"{res['scenario']} with {Path(args.fitted).name}: {line(res['fitted'])}")
+    change = res["catch_time_change"]
+    print(("agree" if res["agree"] else "DIFFER") + (f": catch time {100 * change:+.1f} %" if change is not None else ""))
+    return EXIT_OK if res["agree"] else 1
 
 
 def _point(text: str, what: str) -> tuple[float, float]:
@@ -87,7 +115,10 @@ def _plan(args) -> int:
     _out_dir_ok(args.out)
     if args.sitl_scenario:
         _out_dir_ok(args.sitl_scenario)
-    fence = tuple(_point(p, "--fence") for p in args.fence) if args.fence else default_fence(vessel)
+    fence = tuple(_point(p, "--fence") for p in args.fence.replace(";", " ").split()) if args.fence \
+        else default_fence(vessel)
+    if len(fence) < 3:
+        raise ConfigError("--fence", "", f"a polygon needs at least 3 vertices, got {len(fence)}")
     start = _point(args.start, "--start") if args.start else None
     try:
         levels = tuple(float(x) for x in args.levels.split(","))

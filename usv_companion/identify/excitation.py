@@ -279,6 +279,15 @@ class ExcitationProgram:
 
     # --- phases ---------------------------------------------------------------------------
     def _decide(self, t: float, pose: Pose) -> tuple[float, float]:
+        """The command of the current phase; a phase entered at this step commands at once."""
+        for _ in range(6):
+            key = (self.p.index, self.p.phase)
+            out = self._phase_command(t, pose)
+            if (self.p.index, self.p.phase) == key or self.stopped is not None:
+                return out
+        return out
+
+    def _phase_command(self, t: float, pose: Pose) -> tuple[float, float]:
         if self.stopped is not None:
             return 0.0, 0.0
         if not inside(self.fence, pose.north, pose.east):
