@@ -86,3 +86,20 @@ def daemon_logs(log, stem: Path, autopilot=(1, 1), companion=(1, 191), thrust: s
                                  "mode": "identify:" + log.label[k] if log.label[k] else "idle"}) + "\n")
     tl.close()
     return stem.with_suffix(".tlog"), stem.with_suffix(".jsonl")
+
+
+@functools.lru_cache(maxsize=None)
+def small_flight(seed: int = 4):
+    """A short flight of the paper vessel (runs, turns, a zig-zag, a pivot; 20 Hz) under the
+    issue's conditions: for the tests that need a labelled log but not the full plan."""
+    from usv_companion.identify.excitation import ExcitationConfig, Manoeuvre
+    v = vessel("paper_usv")
+    ms = (Manoeuvre("run", 0.5, duration_s=3.0, heading_rad=0.0), Manoeuvre("run", 1.0, duration_s=2.5, heading_rad=math.pi),
+          Manoeuvre("turn", 0.4, 0.2, "starboard", 6.0), Manoeuvre("turn", 0.6, 0.3, "port", 5.0),
+          Manoeuvre("pivot", 0.0, 0.5, "starboard", 4.0),
+          Manoeuvre("zigzag", 0.3, 1.0, "starboard", 12.0, 1.5, math.radians(10.0), 4, 0.0))
+    fence = ((-12.0, -12.0), (12.0, -12.0), (12.0, 12.0), (-12.0, 12.0))
+    cond = dataclasses.replace(default_conditions(seed), control_period_s=0.05, plant_dt_s=0.01)
+    cfg = ExcitationConfig(ms, start=(0.0, 0.0), fence_margin_m=3.0)
+    log, truth, program = fly_plan(cfg, v, fence, cond)
+    return v, log, truth, program

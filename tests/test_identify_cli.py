@@ -7,7 +7,7 @@ import pytest
 import yaml
 
 from conftest import SCENARIOS, VESSELS
-from identify_support import COEFFICIENTS, daemon_logs, guessed, standard_flight, vessel
+from identify_support import COEFFICIENTS, daemon_logs, guessed, small_flight, standard_flight, vessel
 from usv_companion.cli import main
 from usv_companion.config import Section, load_scenario, load_vessel
 from usv_companion.identify.check import compare
@@ -30,10 +30,10 @@ def test_plan_writes_a_mission_with_the_manoeuvres_inside_its_fence(tmp_path, ca
     args = ["identify", "plan", "--vessel", str(guess), "--out", str(out),
             "--fence=-12,-15 12,-15 12,15 -12,15"]
     if sitl:
-        args += ["--sitl", "--sitl-scenario", str(tmp_path / "world.yaml")]
+        args += ["--sitl", "--sitl-scenario", str(tmp_path / "world.yaml"), "--no-preview"]
     assert main(args) == 0
     printed = capsys.readouterr().out
-    assert re.search(r"predicted with \S+ model: [\d.]+ min, closest to the fence [\d.]+ m", printed)
+    assert bool(re.search(r"predicted with \S+ model: [\d.]+ min, closest to the fence [\d.]+ m", printed)) != sitl
     doc = yaml.safe_load(out.read_text())
     assert doc["safety"]["geofence"] == [[-12.0, -15.0], [12.0, -15.0], [12.0, 15.0], [-12.0, 15.0]]
     assert doc["logs"]["step_every"] == 1
@@ -130,9 +130,9 @@ def test_a_straight_run_log_warns_through_the_cli(tmp_path, capsys):
 
 
 def test_hold_out_by_index_and_none(tmp_path):
-    v, plan, log, truth, program = standard_flight("paper_usv", 0.02)
+    v, log, truth, program = small_flight()
     tl, js = daemon_logs(log, tmp_path / "r")
-    for hold, expect in (("7", "7:"), ("none", None)):
+    for hold, expect in (("2", "2:turn_starboard+40"), ("none", None)):
         out = tmp_path / f"v{hold}.yaml"
         assert main(["identify", "fit", str(js), "--vessel", str(VESSELS / "paper_usv.yaml"), "--out", str(out),
                      "--report", str(tmp_path / f"r{hold}.md"), "--hold-out", hold, "--no-plots"]) == 0

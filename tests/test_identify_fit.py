@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from identify_support import COEFFICIENTS, guessed, relative_errors, standard_flight, vessel
+from identify_support import COEFFICIENTS, guessed, relative_errors, small_flight, standard_flight, vessel
 from usv_companion.identify.fit import FitSettings, fit
 from usv_companion.identify.flight import default_conditions, straight_run
 from usv_companion.identify.flightlog import FlightLog, LogError, phase_of
@@ -32,7 +32,7 @@ def test_every_coefficient_within_the_acceptance(name, period):
 
 
 def test_the_held_out_manoeuvre_is_predicted_and_was_not_fitted():
-    v, plan, log, truth, program = standard_flight("paper_usv", 0.02)
+    v, log, truth, program = small_flight()
     result = fit(log, guessed(v))
     h = result.held_out
     assert h is not None and "zigzag" in h.label
@@ -46,10 +46,10 @@ def test_the_held_out_manoeuvre_is_predicted_and_was_not_fitted():
 
 
 def test_the_closed_loop_phases_are_left_out():
-    v, plan, log, truth, program = standard_flight("paper_usv", 0.02)
+    v, log, truth, program = small_flight()
     base = fit(log, guessed(v), FitSettings(hold_out=""))
     sel = np.array([phase_of(lb) in ("return", "align") for lb in log.label])
-    assert sel.sum() > 1000
+    assert sel.sum() > 300
     spoilt = dataclasses.replace(log, starboard_n=np.where(sel, -log.starboard_n, log.starboard_n))
     again = fit(spoilt, guessed(v), FitSettings(hold_out=""))
     assert again.estimates["m33"].value == pytest.approx(base.estimates["m33"].value, rel=1e-9)
@@ -97,7 +97,7 @@ def test_a_straight_run_names_what_cannot_be_identified():
 def test_without_a_measured_thrust_curve_only_ratios_are_known():
     """Forces off by a factor k (a guessed thruster curve): m and d scale by k, alpha does not,
     and the fit says the scale is unknown."""
-    v, plan, log, truth, program = standard_flight("paper_usv", 0.02)
+    v, log, truth, program = small_flight()
     k = 0.7
     scaled = dataclasses.replace(log, port_n=log.port_n * k, starboard_n=log.starboard_n * k)
     a = fit(log, guessed(v), FitSettings(hold_out=""))

@@ -136,11 +136,11 @@ def _prepare(log: FlightLog, settings: FitSettings, exclude: Optional[str]) -> t
     h_k = max(3, int(round(settings.kernel_s / dt / 2)))
     keep = np.ones(len(log), dtype=bool)
     if exclude:
-        keep &= np.array([manoeuvre_of(lb) != exclude for lb in log.label])
+        keep &= _label_mask(log.label, lambda lb: manoeuvre_of(lb) != exclude)
     if not settings.closed_loop:
         # where the program steers on the measured pose its commands answer the pose noise,
         # which would bias the fit (the lag most): open-loop phases only
-        keep &= np.array([phase_of(lb) not in CLOSED_LOOP_PHASES for lb in log.label])
+        keep &= _label_mask(log.label, lambda lb: phase_of(lb) not in CLOSED_LOOP_PHASES)
     out = []
     for a, b in segments(log.t):
         # runs of kept samples inside the gap-free segment
@@ -167,6 +167,12 @@ def _prepare(log: FlightLog, settings: FitSettings, exclude: Optional[str]) -> t
     return out, dt, h_k, h_sg
 
 
+def _label_mask(labels: np.ndarray, test) -> np.ndarray:
+    """test(label) for every sample, evaluated once per distinct label."""
+    verdict = {lb: bool(test(lb)) for lb in set(labels.tolist())}
+    return np.fromiter((verdict[lb] for lb in labels.tolist()), dtype=bool, count=len(labels))
+
+
 class _Problem:
     """Filtered regressors for given outer parameters; the weighted linear solve."""
 
@@ -180,7 +186,7 @@ class _Problem:
         # terms that do not depend on the outer parameters
         self.Dw, self.Fg3_cache = [], {}
         for s in segs:
-            self.Dw.append(self._dec(filtered(s.w, self.dk, dt)))
+            self.Dw.append(filtered(s.w, self.dk, dt, self.step))
         self.Dw = np.concatenate(self.Dw)
         self.t = np.concatenate([self._dec(s.t[h_k:len(s.t) - h_k]) for s in segs])
         self.labels = np.concatenate([self._dec(s.label[h_k:len(s.label) - h_k]) for s in segs])
@@ -201,8 +207,8 @@ class _Problem:
                 h = self.h_sg_kernel
                 fp = np.convolve(interval_means(s.port, tau, self.dt)[:-1], h, mode="valid")
                 fs = np.convolve(interval_means(s.stbd, tau, self.dt)[:-1], h, mode="valid")
-                f_all.append(self._dec(filtered(fp + fs, self.k, self.dt)))
-                T_all.append(self._dec(filtered((fp - fs) * self.B / 2.0, self.k, self.dt)))
+                f_all.append(filtered(fp + fs, self.k, self.dt, self.step))
+                T_all.append(filtered((fp - fs) * self.B / 2.0, self.k, self.dt, self.step))
             self._lag_cache[key] = (np.concatenate(f_all), np.concatenate(T_all))
         return self._lag_cache[key]
 
@@ -221,7 +227,7 @@ class _Problem:
                                   ("uxw", ux * s.w, k), ("uxuy", ux * uy, k),
                                   ("g1", signed_power(ux, a1), k), ("g2", signed_power(uy, a2), k),
                                   ("g3", signed_power(s.w, a3), k)):
-                cols[name].append(self._dec(filtered(x, kern, dt)))
+                cols[name].append(filtered(x, kern, dt, self.step))
         C = {n: np.concatenate(v) for n, v in cols.items()}
         C["f"], C["T"] = self.forces(outer["time_constant_s"])
         C["Dw"] = self.Dw
@@ -533,7 +539,7 @@ def fit(log: FlightLog, prior: Vessel, settings: FitSettings = FitSettings(),
                        current=(values["current_n"], values["current_e"]), estimates=estimates,
                        residuals=residual_stats, excitation=excited, warnings=warnings,
                        force_scale=force_scale, samples=len(log), duration_s=log.duration_s,
-                       manoeuvres=sorted({manoeuvre_of(lb) for lb in log.label if manoeuvre_of(lb)},
+                       manoeuvres=sorted({manoeuvre_of(lb) for lb in set(log.label) if manoeuvre_of(lb)},
                                          key=_label_order),
                        settings=settings, iterations=iterations)
     if hold:
@@ -551,7 +557,7 @@ def _hold_out_label(log: FlightLog, want: Optional[str]) -> Optional[str]:
     zig-zag, else the last turn; None when the log has no labels or `want` is ''."""
     if want == "":
         return None
-    labels = sorted({manoeuvre_of(lb) for lb in log.label if manoeuvre_of(lb)}, key=_label_order)
+    labels = sorted({manoeuvre_of(lb) for lb in set(log.label) if manoeuvre_of(lb)}, key=_label_order)
     if not labels:
         return None
     if want is not None:
@@ -572,7 +578,7 @@ def predict_held_out(log: FlightLog, label: str, result: FitResult, prior: Vesse
                      settings: FitSettings) -> Optional[HeldOut]:
     """The fitted model driven by the logged forces over one manoeuvre, from its measured
     initial velocities, against the velocities measured there."""
-    sel = np.array([manoeuvre_of(lb) == label for lb in log.label])
+    sel = _label_mask(log.label, lambda lb: manoeuvre_of(lb) == label)
     if sel.sum() < 20:
         return None
     idx = np.flatnonzero(sel)

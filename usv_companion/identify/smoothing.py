@@ -68,9 +68,13 @@ def modulating_kernel(half: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
     return k / area, dk / area
 
 
-def filtered(x: np.ndarray, kernel: np.ndarray, dt: float) -> np.ndarray:
-    """∫ kernel(τ) x(t - τ) dτ at the samples where the kernel fits (length len(x) - 2 half)."""
-    return np.convolve(x, kernel * dt, mode="valid")
+def filtered(x: np.ndarray, kernel: np.ndarray, dt: float, step: int = 1) -> np.ndarray:
+    """∫ kernel(τ) x(t - τ) dτ at every `step`-th sample where the kernel fits (the same as
+    np.convolve(x, kernel dt, "valid")[::step], computed only where it is kept)."""
+    if step == 1 or len(x) < len(kernel):
+        return np.convolve(x, kernel * dt, mode="valid")[::step]
+    windows = np.lib.stride_tricks.sliding_window_view(np.asarray(x, dtype=float), len(kernel))[::step]
+    return windows @ (kernel[::-1] * dt)
 
 
 def interval_means(u: np.ndarray, tau: float, dt: float) -> np.ndarray:
