@@ -24,6 +24,7 @@ from ..core.obstacles import ObstacleSet
 from ..core.pilot import Pilot
 from ..core.types import EllipseObstacle, Status, ThrustCommand
 from ..core.vessel import ThrusterCurve
+from ..identify.excitation import ExcitationProgram
 from ..mavlink import dialect as d
 from ..mavlink.messages import ellipse_from_message, local_to_global
 from ..mavlink.modes import mode_name, mode_number
@@ -69,7 +70,8 @@ def _vessel_limited(mission: Mission):
 class Companion:
     def __init__(self, mission: Mission, camera=None):
         self.m = mission
-        self.pilot = Pilot(_vessel_limited(mission))
+        self.pilot = Pilot(_vessel_limited(mission)) if mission.excitation is None else ExcitationProgram(
+            mission.excitation, mission.pilot.vessel, mission.safety.geofence, mission.safety.max_thrust_fraction)
         link = mission.link
         self.profile = make_profile(mission.output, mission.pilot.vessel, link.target_system, link.target_component)
         self.clock = VehicleClock()
@@ -255,6 +257,7 @@ class Companion:
             return out + self.profile.stop(self._t_ms())
         self.last_cmd, self.last_status = cmd, status
         self.steps += 1
+        out += [self._text(d.MAV_SEVERITY_INFO, s) for s in getattr(self.pilot, "announcements", list)()]
         out += self.profile.command(cmd, status, int(t * 1000))
         try:                                     # reporting must never cost a command
             out += self._report(t, pose, status, target, obstacles)

@@ -12,6 +12,8 @@ from ..config import (ConfigError, Section, obstacles_from, pilot_from, read_yam
                       target_motion_from, vessel_ref)
 from ..core.pilot import PilotConfig
 from ..core.types import EllipseObstacle
+from ..identify.excitation import ExcitationConfig
+from ..identify.mission_file import excitation_from
 from ..scenario import TargetMotion
 
 POSE_SOURCES = ("odometry", "local_position", "global_position", "camera")
@@ -118,6 +120,7 @@ class Mission:
     logs: LogConfig
     origin: Optional[Origin] = None
     autopilot_params: tuple[tuple[str, float], ...] = ()
+    excitation: Optional[ExcitationConfig] = None    # fly identification manoeuvres (docs/identify.md)
 
 
 def load_mission(path) -> Mission:
@@ -138,8 +141,9 @@ def load_mission(path) -> Mission:
     safety = _safety(sec.section("safety"))
     logs = _logs(sec.section("logs"), path)
     params = _params(sec.section("autopilot_params"))
+    excitation = excitation_from(sec.section("excitation"), safety.geofence) if sec.has("excitation") else None
     sec.done()
-    return Mission(name, str(path), pilot, link, inputs, output, safety, logs, origin, params)
+    return Mission(name, str(path), pilot, link, inputs, output, safety, logs, origin, params, excitation)
 
 
 def _int(sec: Section, key: str, default: int, lo: int, hi: int) -> int:

@@ -32,8 +32,8 @@ def add_parsers(sub) -> None:
     p.add_argument("--start", metavar="N,E", help="where each manoeuvre starts (default: the fence's centroid)")
     p.add_argument("--levels", default="0.3,0.6,1.0", help="propeller commands of the runs (default 0.3,0.6,1.0)")
     p.add_argument("--max-command", type=float, default=1.0, help="cap on every propeller command (default 1)")
-    p.add_argument("--profile", default="ardupilot_skid",
-                   choices=("ardupilot_skid", "ardupilot_passthrough", "sitl_exact"), help="output profile")
+    p.add_argument("--profile", choices=("ardupilot_skid", "ardupilot_passthrough", "sitl_exact"),
+                   help="output profile (default ardupilot_skid; sitl_exact with --sitl)")
     p.add_argument("--connect", help="link.connect of the mission (default: /dev/serial0,921600, or the SITL's)")
     p.add_argument("--pose", choices=("local_position", "odometry", "global_position"), help="pose source")
     p.add_argument("--rate", type=float, default=50.0, help="pose/control rate in Hz (default 50)")

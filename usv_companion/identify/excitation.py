@@ -232,6 +232,7 @@ class ExcitationProgram:
         self._t: Optional[float] = None
         self._last: Optional[tuple[ThrustCommand, Status]] = None
         self.stopped: Optional[str] = None       # why the program ended, once it has
+        self._news: list[str] = []               # for the operator (the daemon's STATUSTEXT)
 
     # --- the Pilot's interface ------------------------------------------------------------
     def step(self, t: float, pose: Pose, target=None, obstacles=()) -> tuple[ThrustCommand, Status]:
@@ -263,6 +264,11 @@ class ExcitationProgram:
             self._advance_manoeuvre(None)
         elif self.config.on_failsafe != "next":
             self._stop(None, "failsafe")
+
+    def announcements(self) -> list[str]:
+        """What happened since the last call, for the operator (each <= 50 characters)."""
+        out, self._news = self._news, []
+        return out
 
     @property
     def done(self) -> bool:
@@ -351,6 +357,7 @@ class ExcitationProgram:
         p.turn_sign = 1.0 if m.direction == "starboard" else -1.0
         p.flips = 0
         p.heading = self.vel.yaw                 # the zig-zag's base course (unwrapped)
+        self._news.append(f"USV identify {p.index + 1}/{len(self.config.manoeuvres)}: {m.label}"[:50])
         return self._enter(t, "execute")
 
     def _advance_manoeuvre(self, t: Optional[float]):
@@ -373,6 +380,7 @@ class ExcitationProgram:
             self.stopped = why
             self.p.phase = "done" if why == "complete" else "stopped"
             self._event(t, f"all stop: {why}")
+            self._news.append(f"USV identify: all stop: {why}"[:50])
 
     def _event(self, t: Optional[float], what: str):
         m = self.manoeuvre

@@ -26,8 +26,9 @@ from ..config import ConfigError, Section
 from .excitation import DIRECTIONS, KINDS, ExcitationConfig, Manoeuvre
 
 
-def excitation_from(sec: Section) -> ExcitationConfig:
-    """Parse a mission's `excitation:` section (every key checked)."""
+def excitation_from(sec: Section, fence=None) -> ExcitationConfig:
+    """Parse a mission's `excitation:` section (every key checked). With `fence` (the
+    mission's safety.geofence) it must be a polygon holding the start point."""
     d = ExcitationConfig(manoeuvres=())
     start = None
     if sec.has("start"):
@@ -67,6 +68,14 @@ def excitation_from(sec: Section) -> ExcitationConfig:
         max_return_s=sec.number("max_return_s", d.max_return_s, positive=True),
         on_failsafe=sec.string("on_failsafe", d.on_failsafe, choices=("stop", "next")))
     sec.done()
+    if fence is not None:
+        from .excitation import centroid, inside
+        if len(fence) < 3:
+            raise ConfigError(sec.file, "safety.geofence", "is required with an excitation section "
+                              "(the manoeuvres are flown open-loop inside it)")
+        start = cfg.start if cfg.start is not None else centroid(fence)
+        if not inside(fence, *start):
+            raise ConfigError(sec.file, sec._key("start"), f"{start} is outside safety.geofence")
     return cfg
 
 
@@ -117,7 +126,7 @@ def _rel(target: Path, base_file: Path) -> str:
 def mission_yaml(plan, vessel, vessel_path: Path, out: Path, args, pv=None) -> str:
     """The mission file of `identify plan`: the daemon's sections plus `excitation:`."""
     sitl = bool(getattr(args, "sitl", False))
-    profile = "sitl_exact" if sitl and args.profile == "ardupilot_skid" else args.profile
+    profile = args.profile or ("sitl_exact" if sitl else "ardupilot_skid")
     connect = args.connect or ("udpin:127.0.0.1:14551" if sitl else "/dev/serial0,921600")
     pose = args.pose or ("odometry" if sitl else "local_position")
     log_dir = args.log_dir or "logs"

@@ -35,55 +35,99 @@ def _quaternion_yaw(q) -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
+#: the messages the fit reads; a tlog holds many more, which are skipped undecoded
+WANTED = ("ODOMETRY", "LOCAL_POSITION_NED", "ATTITUDE", "GLOBAL_POSITION_INT", "USV_EXACT_THRUST",
+          "RC_CHANNELS_OVERRIDE", "GPS_GLOBAL_ORIGIN", "HOME_POSITION")
+
+
+def tlog_frames(data: bytes, wanted_ids: set, counts: Counter):
+    """(message id, frame bytes) of the wanted messages of a tlog (8-byte timestamp, then one
+    MAVLink 1 or 2 frame, per record); other frames are stepped over by their length. After
+    a garbled record the scan resynchronises on the next frame start. Decode with pymavlink."""
+    n = len(data)
+    i = 0
+    while i + 8 + 8 <= n:
+        j = i + 8
+        magic = data[j]
+        if magic == 0xFD:
+            plen, incompat = data[j + 1], data[j + 2]
+            msgid = data[j + 7] | (data[j + 8] << 8) | (data[j + 9] << 16)
+            flen = 12 + plen + (13 if incompat & 1 else 0)
+        elif magic == 0xFE:
+            plen, msgid = data[j + 1], data[j + 5]
+            flen = 8 + plen
+        else:
+            counts["bad"] += 1
+            i = _resync(data, i + 1)
+            continue
+        end = j + flen
+        if end > n:
+            counts["truncated"] += 1
+            break
+        # the next record must start with a frame too, or this one was garbage
+        if end + 8 < n and data[end + 8] not in (0xFD, 0xFE):
+            if msgid not in wanted_ids:
+                counts["bad"] += 1
+                i = _resync(data, i + 1)
+                continue
+        counts["frames"] += 1
+        if msgid in wanted_ids:
+            yield msgid, data[j:end]
+        i = end
+
+
+def _resync(data: bytes, start: int) -> int:
+    """The next offset whose byte 8 further on could start a frame."""
+    a, b = data.find(b"\xfd", start + 8), data.find(b"\xfe", start + 8)
+    cands = [x for x in (a, b) if x >= 0]
+    return (min(cands) - 8) if cands else len(data)
+
+
 def read_tlog(path) -> dict:
     """Poses and commands of a tlog: {"poses": (t, n, e, yaw) arrays, "pose_source",
     "exact": (t, port, stbd) or None, "rc_overrides": count, "bad": count}."""
     path = Path(path)
     _check_file(path)
-    from ..mavlink import mavutil
+    from ..mavlink import dialect as d
     try:
-        mlog = mavutil.mavlink_connection(str(path), robust_parsing=True)
-    except Exception as exc:               # pymavlink raises many kinds on odd files
-        raise LogError(str(path), f"cannot be read as a tlog ({exc})") from None
-    by_type: dict = defaultdict(list)
-    senders: dict = defaultdict(Counter)
+        data = path.read_bytes()
+    except OSError as exc:
+        raise LogError(str(path), f"cannot be read ({exc.strerror})") from None
+    ids = {getattr(d, f"MAVLINK_MSG_ID_{name}"): name for name in WANTED}
+    frames: dict = defaultdict(list)
     counts: Counter = Counter()
-    home = origin = None
-    try:
-        while True:
-            try:
-                m = mlog.recv_msg()
-            except Exception:              # a frame pymavlink cannot decode: skip it
-                counts["bad"] += 1
-                if counts["bad"] > 100000:
-                    break
-                continue
-            if m is None:
-                break
-            kind = m.get_type()
-            if kind == "BAD_DATA":
-                counts["bad"] += 1
-                continue
-            counts["messages"] += 1
-            if kind in ("ODOMETRY", "LOCAL_POSITION_NED", "ATTITUDE", "GLOBAL_POSITION_INT",
-                        "USV_EXACT_THRUST", "RC_CHANNELS_OVERRIDE"):
-                senders[kind][(m.get_srcSystem(), m.get_srcComponent())] += 1
-                by_type[kind].append((m.get_srcSystem(), m.get_srcComponent(), m))
-            elif kind == "GPS_GLOBAL_ORIGIN" and origin is None:
-                origin = (m.latitude / 1e7, m.longitude / 1e7)
-            elif kind == "HOME_POSITION" and home is None:
-                from ..mavlink.messages import local_to_global
-                home = local_to_global(m.latitude / 1e7, m.longitude / 1e7, -m.x, -m.y)
-    finally:
-        mlog.close()
-    if counts["messages"] == 0:
+    for msgid, frame in tlog_frames(data, set(ids), counts):
+        frames[ids[msgid]].append(frame)
+    if counts["frames"] == 0:
         raise LogError(str(path), "holds no MAVLink messages (not a tlog, or corrupt)")
+    mav = d.MAVLink(None)
+    decoded: dict = {}
+
+    def messages(kind):
+        """The decoded messages of one kind (pymavlink checks each CRC; bad ones are counted)."""
+        if kind not in decoded:
+            out = []
+            for f in frames.get(kind, ()):
+                try:
+                    out.append(mav.decode(bytearray(f)))
+                except Exception:      # pymavlink's MAVError (CRC, length) and struct errors
+                    counts["bad"] += 1
+            decoded[kind] = out
+        return decoded[kind]
+
+    origin = next(((m.latitude / 1e7, m.longitude / 1e7) for m in messages("GPS_GLOBAL_ORIGIN")), None)
+    home = None
+    for m in messages("HOME_POSITION")[:1]:
+        from ..mavlink.messages import local_to_global
+        home = local_to_global(m.latitude / 1e7, m.longitude / 1e7, -m.x, -m.y)
 
     def from_main(kind):
-        if kind not in senders:
+        """The messages of the kind's most frequent sender (the autopilot, or the daemon)."""
+        msgs = messages(kind)
+        if not msgs:
             return []
-        src = senders[kind].most_common(1)[0][0]
-        return [m for s, c, m in by_type[kind] if (s, c) == src]
+        src = Counter((m.get_srcSystem(), m.get_srcComponent()) for m in msgs).most_common(1)[0][0]
+        return [m for m in msgs if (m.get_srcSystem(), m.get_srcComponent()) == src]
 
     poses = None
     source = ""
@@ -113,7 +157,7 @@ def read_tlog(path) -> dict:
             yaw = np.interp(t, att_t[order], att_yaw[order])
             poses = [(p[0], p[1], p[2], float(y)) for p, y in zip(pts, yaw)]
     if not poses:
-        raise LogError(str(path), f"holds no pose messages the fit can use ({counts['messages']} messages; "
+        raise LogError(str(path), f"holds no pose messages the fit can use ({counts['frames']} frames; "
                        "need ODOMETRY, or LOCAL_POSITION_NED or GLOBAL_POSITION_INT with ATTITUDE)")
     exact = None
     ex = from_main("USV_EXACT_THRUST")
@@ -123,7 +167,7 @@ def read_tlog(path) -> dict:
                  np.array([0.0 if m.flags & 1 else m.starboard_n for m in ex]))
     t, n, e, y = (np.array(c, dtype=float) for c in zip(*poses))
     return {"poses": _monotone(t, n, e, y), "pose_source": source, "exact": exact,
-            "rc_overrides": len(by_type.get("RC_CHANNELS_OVERRIDE", ())), "bad": counts["bad"]}
+            "rc_overrides": len(frames.get("RC_CHANNELS_OVERRIDE", ())), "bad": counts["bad"]}
 
 
 def _monotone(t, *cols):
