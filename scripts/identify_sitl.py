@@ -45,11 +45,28 @@ def fly(mission_path: Path, world: Path, out: Path, timeout_s: float = 900.0) ->
             "counters": dict(runner.companion.counters)}
 
 
+#: a user's first guess: masses near the dry mass (no added mass), damping from a guessed top
+#: speed, quadratic drag (tests/identify_support.py uses the same factors)
+GUESS = dict(m11=0.92, m22=0.83, m33=1.5, d1=0.7, d2=0.6, d3=1.5, alpha1=1.32, alpha2=1.145, alpha3=1.256)
+
+
+def write_guess(vessel: Path, out: Path) -> Path:
+    import yaml
+    doc = yaml.safe_load(vessel.read_text())
+    doc["name"] = doc.get("name", vessel.stem)
+    for k, f in GUESS.items():
+        doc["model"][k] = round(doc["model"][k] * f, 4)
+    out.write_text("# a first guess (scripts/identify_sitl.py): the true model scaled by " +
+                   ", ".join(f"{k} x{f}" for k, f in GUESS.items()) + "\n" + yaml.safe_dump(doc, sort_keys=False))
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("vessel")
     ap.add_argument("--out", required=True)
-    ap.add_argument("--guess", help="the vessel file the plan and fit start from (default: the vessel)")
+    ap.add_argument("--guess", help="the vessel file the plan and fit start from (default: the vessel); "
+                                    "'auto': the vessel's model scaled as a user's first guess might be")
     ap.add_argument("--rate", type=float, default=50.0)
     ap.add_argument("--profile", default="sitl_exact", choices=("sitl_exact", "ardupilot_skid", "ardupilot_passthrough"))
     ap.add_argument("--fence", help="passed to identify plan")
@@ -57,6 +74,8 @@ def main(argv=None) -> int:
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     guess = a.guess or a.vessel
+    if guess == "auto":
+        guess = str(write_guess(Path(a.vessel), out / "guess.yaml"))
     t0 = time.monotonic()
     plan_args = ["identify", "plan", "--vessel", guess, "--out", str(out / "identify.yaml"), "--sitl",
                  "--sitl-scenario", str(out / "world.yaml"), "--rate", f"{a.rate:g}", "--profile", a.profile,

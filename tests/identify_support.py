@@ -22,8 +22,9 @@ from usv_companion.mavlink import dialect as d
 from usv_companion.mavlink.messages import yaw_quaternion
 
 COEFFICIENTS = ("m11", "m22", "m33", "d1", "d2", "d3", "alpha1", "alpha2", "alpha3")
-#: a user's first guess: every coefficient off by a factor, the powers off too
-GUESS = dict(m11=1.5, m22=0.7, m33=2.0, d1=0.6, d2=1.5, d3=0.6, alpha1=0.9, alpha2=1.1, alpha3=1.15)
+#: a user's first guess: masses near the dry mass (no added mass), damping from a guessed top
+#: speed, quadratic drag (alpha = 2 for all three: the factors below give about that)
+GUESS = dict(m11=0.92, m22=0.83, m33=1.5, d1=0.7, d2=0.6, d3=1.5, alpha1=1.32, alpha2=1.145, alpha3=1.256)
 
 
 def vessel(name: str):
@@ -57,9 +58,11 @@ def relative_errors(result, truth_model) -> dict:
     return out
 
 
-def daemon_logs(log, stem: Path, autopilot=(1, 1), companion=(1, 191), thrust: str = "exact") -> tuple[Path, Path]:
+def daemon_logs(log, stem: Path, autopilot=(1, 1), companion=(1, 191), thrust: str = "exact",
+                state=None) -> tuple[Path, Path]:
     """The flight as the daemon would have logged it (step_every 1): thrust as
-    USV_EXACT_THRUST (the sitl_exact profile) or as RC overrides (ardupilot_skid)."""
+    USV_EXACT_THRUST (the sitl_exact profile) or as RC overrides (ardupilot_skid); with
+    `state(t) -> (armed, rover_mode)`, the autopilot's HEARTBEAT once a second."""
     stem = Path(stem)
     ap = d.MAVLink(None, srcSystem=autopilot[0], srcComponent=autopilot[1])
     me = d.MAVLink(None, srcSystem=companion[0], srcComponent=companion[1])
@@ -67,9 +70,16 @@ def daemon_logs(log, stem: Path, autopilot=(1, 1), companion=(1, 191), thrust: s
     nan21 = [math.nan] * 21
     with open(stem.with_suffix(".jsonl"), "w") as js:
         js.write(json.dumps({"type": "config", "mission": stem.name, "profile": "sitl_exact"}) + "\n")
+        next_hb = -1.0
         for k in range(len(log)):
             t = float(log.t[k])
             us = int(round(t * 1e6))
+            if state is not None and t >= next_hb:
+                armed, mode = state(t)
+                base = d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (d.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
+                hb = d.MAVLink_heartbeat_message(d.MAV_TYPE_SURFACE_BOAT, d.MAV_AUTOPILOT_ARDUPILOTMEGA, base, mode, 4, 3)
+                tl.packet(us, hb.pack(ap))
+                next_hb = t + 1.0
             odo = d.MAVLink_odometry_message(us, d.MAV_FRAME_LOCAL_NED, d.MAV_FRAME_BODY_FRD,
                                              float(log.north[k]), float(log.east[k]), 0.0,
                                              yaw_quaternion(float(log.yaw[k])), 0, 0, 0, 0, 0, 0,

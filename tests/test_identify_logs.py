@@ -75,6 +75,18 @@ def test_a_failsafe_event_means_zero_thrust_until_the_next_step(tmp_path):
     assert both.port_n[before] > 0.0 and both.port_n[np.flatnonzero(both.t >= 3.5)[0]] > 0.0
 
 
+def test_samples_where_the_operator_had_taken_over_are_left_out(tmp_path):
+    """HOLD (a mode change on the radio) or disarmed: the commands drove nothing."""
+    log = short_flight()
+    state = lambda t: (t < 12.0, 4 if 3.0 <= t < 6.0 else 0)                  # noqa: E731 HOLD, then disarmed
+    tl, js = daemon_logs(log, tmp_path / "run", state=state)
+    back = read_logs([tl, js])
+    off = ~np.isfinite(back.port_n)
+    assert np.all(off[(back.t >= 3.5) & (back.t < 6.0)]) and np.all(off[back.t >= 13.0])
+    assert not off[(back.t > 1.0) & (back.t < 3.0)].any() and not off[(back.t > 7.0) & (back.t < 12.0)].any()
+    assert any("left out" in n for n in back.notes)
+
+
 def test_local_position_with_attitude_is_read(tmp_path):
     log = short_flight()
     ap = d.MAVLink(None, srcSystem=1, srcComponent=1)

@@ -244,6 +244,8 @@ class Companion:
         if fence and not point_in_polygon(pose.north, pose.east, list(fence)):
             out += self._enter_failsafe("outside geofence")
             return out + self.profile.stop(self._t_ms())
+        if self.m.excitation is not None and (held := self._excitation_held()) is not None:
+            return out + held
         target = self.target_in.at(t)
         obstacles = self._obstacles(t)
         try:
@@ -306,6 +308,15 @@ class Companion:
                                 ("usv_fport", self.last_cmd.port_n), ("usv_fstbd", self.last_cmd.starboard_n)):
                 out.append(Outgoing(d.MAVLink_named_value_float_message(ms, name.encode(), float(value))))
         return out
+
+    def _excitation_held(self) -> Optional[list[Outgoing]]:
+        """The identification flight runs only armed in the profile's mode (None: go on); once
+        begun, a disarm or mode change (the operator taking over) ends it (docs/identify.md)."""
+        if self.armed and self.mode is not None and mode_name(self.mode) in REQUIRED_MODES[self.m.output.profile]:
+            return None
+        if self.pilot.started:
+            self.pilot.resume("takeover")
+        return [self._text(d.MAV_SEVERITY_INFO, s) for s in self.pilot.announcements()] + self.profile.stop(self._t_ms())
 
     def _check_stale(self) -> list[Outgoing]:
         now, last = self.clock.now, self._last_pose_t

@@ -233,6 +233,7 @@ class ExcitationProgram:
         self._last: Optional[tuple[ThrustCommand, Status]] = None
         self.stopped: Optional[str] = None       # why the program ended, once it has
         self._news: list[str] = []               # for the operator (the daemon's STATUSTEXT)
+        self.started = False                     # has flown a step (resume() then ends it)
 
     # --- the Pilot's interface ------------------------------------------------------------
     def step(self, t: float, pose: Pose, target=None, obstacles=()) -> tuple[ThrustCommand, Status]:
@@ -246,24 +247,27 @@ class ExcitationProgram:
         if self._t is None:
             self.p.phase_t0 = t
         self._t = t
+        self.started = True
         self.vel.add(t, pose)
         port, stbd = self._decide(t, pose)
         self._last = self._command(t, pose, port, stbd)
         return self._last
 
-    def resume(self):
-        """After a failsafe gap (the daemon's call): all stop for good, or skip to the next
-        manoeuvre with `on_failsafe: next`."""
+    def resume(self, why: str = "failsafe"):
+        """After a failsafe gap or an operator's takeover (the daemon's call): all stop for
+        good, or skip to the next manoeuvre with `on_failsafe: next`."""
         self.vel.reset()
         self._t = None
         self._last = None
+        self.started = False
         if self.stopped is not None:
             return
-        if self.config.on_failsafe == "next" and self.p.phase in ("settle", "execute", "align"):
-            self._event(None, "abandoned after a failsafe")
-            self._advance_manoeuvre(None)
-        elif self.config.on_failsafe != "next":
-            self._stop(None, "failsafe")
+        if self.config.on_failsafe == "next":
+            if self.p.phase in ("settle", "execute", "align"):
+                self._event(None, f"abandoned after a {why}")
+                self._advance_manoeuvre(None)
+        else:
+            self._stop(None, why)
 
     def announcements(self) -> list[str]:
         """What happened since the last call, for the operator (each <= 50 characters)."""
@@ -385,6 +389,8 @@ class ExcitationProgram:
     def _event(self, t: Optional[float], what: str):
         m = self.manoeuvre
         self.p.log.append((t, self.p.index, m.label if m else "", what))
+        if what.startswith(("cut short", "zig-zag overshoot", "abandoned")):
+            self._news.append(f"USV identify: {what}"[:50])
 
     # --- helpers --------------------------------------------------------------------------
     def _at_rest(self, t: float) -> bool:

@@ -134,7 +134,7 @@ def _prepare(log: FlightLog, settings: FitSettings, exclude: Optional[str]) -> t
         raise LogError(log.source, "pose times do not increase")
     h_sg = max(2, int(round(settings.smoothing_s / dt / 2)))
     h_k = max(3, int(round(settings.kernel_s / dt / 2)))
-    keep = np.ones(len(log), dtype=bool)
+    keep = np.isfinite(log.port_n) & np.isfinite(log.starboard_n)     # NaN: forces unknown there
     if exclude:
         keep &= _label_mask(log.label, lambda lb: manoeuvre_of(lb) != exclude)
     if not settings.closed_loop:
@@ -583,6 +583,8 @@ def predict_held_out(log: FlightLog, label: str, result: FitResult, prior: Vesse
         return None
     idx = np.flatnonzero(sel)
     part = log.select(slice(idx[0], idx[-1] + 1))
+    if not (np.isfinite(part.port_n).all() and np.isfinite(part.starboard_n).all()):
+        return None                       # the operator took over during it: nothing to compare
     dt = float(np.median(np.diff(part.t)))
     h = max(2, int(round(settings.smoothing_s / dt / 2)))
     if len(part) < 2 * h + 10:

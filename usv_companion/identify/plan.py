@@ -116,9 +116,9 @@ def design(vessel: Vessel, request: PlanRequest) -> Plan:
     room = min(free_run(fence, *start, heading), free_run(fence, *start, heading + math.pi))
     margin = 1.5 * coast_top + length
     if margin > 0.35 * room:
-        notes.append(f"the vessel file predicts {coast_top:.1f} m to stop from full speed; the fence margin "
-                     f"is capped at {0.35 * room:.1f} m: watch the first runs, and stop the boat by radio "
-                     "if it coasts on")
+        notes.append(f"the vessel file predicts {coast_top:.1f} m to stop from full speed, which would need a "
+                     f"{margin:.1f} m fence margin; it is capped at {0.35 * room:.1f} m (35 % of the free run): "
+                     "watch the first runs, and stop the boat by radio if it coasts on")
         margin = 0.35 * room
     usable = room - margin
     if usable < 2.0 * length:
@@ -146,7 +146,10 @@ def design(vessel: Vessel, request: PlanRequest) -> Plan:
     for L in turn_levels[-2:]:
         diff = 0.5 * L
         r, t95 = _yaw_rate(vessel, L + diff, L - diff)
-        dur = min(max(1.5 * 2.0 * math.pi / max(r, 1e-3) + t95, 5.0), 90.0)
+        dur = min(max(1.5 * 2.0 * math.pi / max(r, 1e-3) + t95, 5.0), 60.0)
+        if dur >= 60.0:
+            notes.append(f"the vessel file's model turns slowly at {100 * L:.0f} % ({r:.3f} rad/s predicted): "
+                         "its turning circles are capped at 60 s")
         for d in ("starboard", "port"):
             ms.append(Manoeuvre("turn", L, differential=diff, direction=d, duration_s=round(dur, 2)))
     zigzag = None

@@ -37,11 +37,13 @@ def _quaternion_yaw(q) -> float:
 
 #: the messages the fit reads; a tlog holds many more, which are skipped undecoded
 WANTED = ("ODOMETRY", "LOCAL_POSITION_NED", "ATTITUDE", "GLOBAL_POSITION_INT", "USV_EXACT_THRUST",
-          "RC_CHANNELS_OVERRIDE", "GPS_GLOBAL_ORIGIN", "HOME_POSITION")
+          "RC_CHANNELS_OVERRIDE", "GPS_GLOBAL_ORIGIN", "HOME_POSITION", "HEARTBEAT")
+#: Rover modes in which the daemon's thrust commands move the propellers (MANUAL, GUIDED)
+MANUAL, GUIDED = 0, 15
 
 
 def tlog_frames(data: bytes, wanted_ids: set, counts: Counter):
-    """(message id, frame bytes) of the wanted messages of a tlog (8-byte timestamp, then one
+    """(message id, timestamp in µs, frame bytes) of the wanted messages of a tlog (8-byte timestamp, then one
     MAVLink 1 or 2 frame, per record); other frames are stepped over by their length. After
     a garbled record the scan resynchronises on the next frame start. Decode with pymavlink."""
     n = len(data)
@@ -72,7 +74,7 @@ def tlog_frames(data: bytes, wanted_ids: set, counts: Counter):
                 continue
         counts["frames"] += 1
         if msgid in wanted_ids:
-            yield msgid, data[j:end]
+            yield msgid, int.from_bytes(data[i:j], "big"), data[j:end]
         i = end
 
 
@@ -96,8 +98,10 @@ def read_tlog(path) -> dict:
     ids = {getattr(d, f"MAVLINK_MSG_ID_{name}"): name for name in WANTED}
     frames: dict = defaultdict(list)
     counts: Counter = Counter()
-    for msgid, frame in tlog_frames(data, set(ids), counts):
+    stamps: dict = defaultdict(list)
+    for msgid, stamp, frame in tlog_frames(data, set(ids), counts):
         frames[ids[msgid]].append(frame)
+        stamps[ids[msgid]].append(stamp)
     if counts["frames"] == 0:
         raise LogError(str(path), "holds no MAVLink messages (not a tlog, or corrupt)")
     mav = d.MAVLink(None)
@@ -165,8 +169,22 @@ def read_tlog(path) -> dict:
         exact = (np.array([m.time_usec / 1e6 for m in ex]),
                  np.array([0.0 if m.flags & 1 else m.port_n for m in ex]),
                  np.array([0.0 if m.flags & 1 else m.starboard_n for m in ex]))
+    # the autopilot's state (HEARTBEAT carries no time: the tlog's stamp is the daemon's clock)
+    from ..mavlink import dialect as dd
+    autopilot = []
+    for stamp, f in zip(stamps.get("HEARTBEAT", ()), frames.get("HEARTBEAT", ())):
+        try:
+            hb = mav.decode(bytearray(f))
+        except Exception:
+            counts["bad"] += 1
+            continue
+        if hb.autopilot == dd.MAV_AUTOPILOT_INVALID or hb.type in (dd.MAV_TYPE_GCS, dd.MAV_TYPE_ONBOARD_CONTROLLER):
+            continue
+        armed = bool(hb.base_mode & dd.MAV_MODE_FLAG_SAFETY_ARMED)
+        mode = hb.custom_mode if hb.base_mode & dd.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED else None
+        autopilot.append((stamp / 1e6, armed, mode))
     t, n, e, y = (np.array(c, dtype=float) for c in zip(*poses))
-    return {"poses": _monotone(t, n, e, y), "pose_source": source, "exact": exact,
+    return {"poses": _monotone(t, n, e, y), "pose_source": source, "exact": exact, "autopilot": autopilot,
             "rc_overrides": len(frames.get("RC_CHANNELS_OVERRIDE", ())), "bad": counts["bad"]}
 
 
@@ -287,6 +305,18 @@ def merge_run(tlog: Optional[dict], jsonl: Optional[dict], name: str) -> FlightL
         raise LogError(name, "the tlog's thrust commands are RC overrides, which only Rover's mixer turns into "
                              "forces: give the run's decision log (.jsonl) too"
                        if tlog and tlog["rc_overrides"] else "has no thrust commands")
+    port, stbd = np.asarray(port, float), np.asarray(stbd, float)
+    if tlog is not None and tlog["autopilot"]:
+        profile = (jsonl or {}).get("config", {}).get("profile") or ("sitl_exact" if tlog["exact"] is not None else "")
+        modes = (MANUAL, GUIDED) if profile == "sitl_exact" else (MANUAL,)
+        ht = np.array([h[0] for h in tlog["autopilot"]])
+        ok = np.array([h[1] and h[2] in modes for h in tlog["autopilot"]])
+        i = np.searchsorted(ht, t, side="right") - 1
+        active = np.where(i >= 0, ok[np.clip(i, 0, len(ok) - 1)], True)
+        if not active.all():
+            port, stbd = np.where(active, port, np.nan), np.where(active, stbd, np.nan)
+            notes.append(f"{(~active).sum()} samples left out: the autopilot was disarmed or not in "
+                         f"{'/'.join('MANUAL' if m == MANUAL else 'GUIDED' for m in modes)} (the commands did not drive the propellers)")
     if jsonl is not None:
         lab_idx = np.searchsorted(jsonl["t"], t + 1e-9, side="right") - 1
         labels = np.array([jsonl["label"][i] if i >= 0 else "" for i in lab_idx], dtype=object)
@@ -294,7 +324,7 @@ def merge_run(tlog: Optional[dict], jsonl: Optional[dict], name: str) -> FlightL
             notes.append(f"{jsonl['bad_lines']} unreadable decision-log lines skipped")
     else:
         labels = np.array([""] * len(t), dtype=object)
-    return FlightLog(t, n, e, y, np.asarray(port, float), np.asarray(stbd, float), labels, name, notes)
+    return FlightLog(t, n, e, y, port, stbd, labels, name, notes)
 
 
 def read_logs(paths) -> FlightLog:

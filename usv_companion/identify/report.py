@@ -42,6 +42,8 @@ def vessel_yaml(result: FitResult, prior: Vessel, name: str, sources: str,
     lines += ["thrusters:", f"  max_forward_n: {prior.max_forward_n!r}", f"  max_reverse_n: {prior.max_reverse_n!r}",
               f"  time_constant_s: {round(max(tau.value, 0.0), 4)!r}{tau_note}", "  curve:"]
     lines += [f"    - [{c!r}, {f!r}]" for c, f in prior.thrusters.points]
+    if getattr(prior, "min_turn_speed_mps", 0.0):
+        lines.append(f"min_turn_speed_mps: {prior.min_turn_speed_mps!r}")
     if math.isfinite(prior.max_surge_force_n) or math.isfinite(prior.max_yaw_moment_nm):
         lines.append("limits:")
         if math.isfinite(prior.max_surge_force_n):
