@@ -10,8 +10,6 @@ Prints the fitted coefficients against the SITL's, and the wall time of each sta
 from __future__ import annotations
 
 import argparse
-import json
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -85,9 +83,11 @@ def main(argv=None) -> int:
     if cli(plan_args) != 0:
         return 2
     # the SITL's boat is the true vessel, whatever the guess
-    world = (out / "world.yaml")
-    text = world.read_text().replace(f"vessel: ", "vessel_was: ", 1)
-    world.write_text(text.replace("vessel_was: ", f"vessel: {Path(a.vessel).resolve()}  # ", 1))
+    import yaml
+    world = out / "world.yaml"
+    doc = yaml.safe_load(world.read_text())
+    doc["vessel"] = str(Path(a.vessel).resolve())
+    world.write_text(yaml.safe_dump(doc, sort_keys=False))
     t1 = time.monotonic()
     res = fly(out / "identify.yaml", world, out)
     t2 = time.monotonic()

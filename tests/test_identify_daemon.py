@@ -1,8 +1,6 @@
 """The daemon with an `excitation:` section: it flies the program instead of the Pilot, stops
 it for good after a failsafe, and refuses a mission without a fence (sans I/O)."""
 
-import math
-
 import pytest
 import yaml
 

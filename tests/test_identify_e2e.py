@@ -5,7 +5,6 @@ decision log, and the fitted coefficients are compared with the SITL's."""
 
 import json
 
-import numpy as np
 import yaml
 
 from conftest import VESSELS

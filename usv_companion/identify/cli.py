@@ -9,7 +9,6 @@ exit code 2 with the file and what is wrong.
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import sys

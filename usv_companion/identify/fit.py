@@ -406,7 +406,7 @@ class _Estimator:
             held = ((z <= lo + 1e-12) & (g > 0)) | ((z >= hi - 1e-12) & (g < 0))
             act = np.flatnonzero(~held)
             Ha, ga = H[np.ix_(act, act)], g[act]
-            improved, rel = False, 0.0
+            improved, gain = False, 0.0
             for _ in range(12):
                 step = np.zeros_like(z)
                 step[act] = np.linalg.solve(Ha + lam * np.diag(np.diag(Ha) + 1e-12), -ga)

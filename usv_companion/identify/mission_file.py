@@ -130,7 +130,6 @@ def mission_yaml(plan, vessel, vessel_path: Path, out: Path, args, pv=None) -> s
     connect = args.connect or ("udpin:127.0.0.1:14551" if sitl else "/dev/serial0,921600")
     pose = args.pose or ("odometry" if sitl else "local_position")
     log_dir = args.log_dir or "logs"
-    name = f"identify_{vessel.name}"
     cfg = plan.config
     pred = (f" predicted {pv['duration_s'] / 60:.1f} min with the vessel file's model," if pv else "")
     fit_cmd = (f"usv-companion identify fit {log_dir}/{out.stem}.tlog {log_dir}/{out.stem}.jsonl "
