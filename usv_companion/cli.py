@@ -50,6 +50,10 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("--truth", help="SITL truth JSON of the same run (true path)")
     pl.add_argument("-o", "--output", help="PNG path (default: beside the log)")
 
+    lg = sub.add_parser("logdump", add_help=False,
+                        help="pymavlink's mavlogdump with the project dialect (USV_* messages decoded)")
+    lg.add_argument("mavlogdump_args", nargs=argparse.REMAINDER, help="LOG and mavlogdump's options")
+
     from .identify.cli import add_parsers as add_identify
     add_identify(sub)
     return p
@@ -68,6 +72,10 @@ def main(argv=None) -> int:
             return _demo(args)
         if args.command == "plot":
             return _plot(args)
+        if args.command == "logdump":
+            from .mavlink.logdump import main as logdump
+            return logdump(args.mavlogdump_args)
+
         if args.command == "identify":
             from .identify.cli import run as identify
             return identify(args)
