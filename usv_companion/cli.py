@@ -75,7 +75,6 @@ def main(argv=None) -> int:
         if args.command == "logdump":
             from .mavlink.logdump import main as logdump
             return logdump(args.mavlogdump_args)
-
         if args.command == "identify":
             from .identify.cli import run as identify
             return identify(args)
