@@ -10,6 +10,7 @@ from conftest import SCENARIOS, VESSELS
 from identify_support import COEFFICIENTS, daemon_logs, guessed, small_flight, standard_flight, vessel
 from usv_companion.cli import main
 from usv_companion.config import Section, load_scenario, load_vessel
+from usv_companion.daemon.mission import load_mission
 from usv_companion.identify.check import compare
 from usv_companion.identify.flight import default_conditions, straight_run
 from usv_companion.identify.mission_file import excitation_from
@@ -38,6 +39,8 @@ def test_plan_writes_a_mission_with_the_manoeuvres_inside_its_fence(tmp_path, ca
     assert doc["safety"]["geofence"] == [[-12.0, -15.0], [12.0, -15.0], [12.0, 15.0], [-12.0, 15.0]]
     assert doc["logs"]["step_every"] == 1
     cfg = excitation_from(Section(doc["excitation"], str(out), "excitation"))
+    mission = load_mission(out)                            # the daemon takes it as it is
+    assert mission.excitation == cfg and mission.safety.geofence == tuple(map(tuple, doc["safety"]["geofence"]))
     kinds = [m.kind for m in cfg.manoeuvres]
     assert kinds.count("run") == 7 and kinds.count("turn") == 4 and kinds.count("pivot") == 2
     assert load_vessel((out.parent / doc["vessel"]).resolve()).name == "paper_usv"
