@@ -87,7 +87,8 @@ def test_each_manoeuvre_is_announced_to_the_operator(tmp_path):
 @pytest.mark.parametrize("change, key", [({"safety__geofence": None}, "safety.geofence"),
                                          ({"excitation__start": {"north_m": 50.0, "east_m": 0.0}}, "excitation.start"),
                                          ({"excitation__manoeuvres": []}, "excitation.manoeuvres"),
-                                         ({"excitation__on_failsafe": "carry on"}, "excitation.on_failsafe")])
+                                         ({"excitation__on_failsafe": "carry on"}, "excitation.on_failsafe"),
+                                         ({"output__profile": "guided_velocity"}, "output.profile")])
 def test_a_bad_excitation_mission_names_the_key(tmp_path, change, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
         load_mission(mission_file(tmp_path, **change))

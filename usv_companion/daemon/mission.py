@@ -141,7 +141,7 @@ def load_mission(path) -> Mission:
     safety = _safety(sec.section("safety"))
     logs = _logs(sec.section("logs"), path)
     params = _params(sec.section("autopilot_params"))
-    excitation = excitation_from(sec.section("excitation"), safety.geofence) if sec.has("excitation") else None
+    excitation = excitation_from(sec.section("excitation"), safety.geofence, output.profile) if sec.has("excitation") else None
     sec.done()
     return Mission(name, str(path), pilot, link, inputs, output, safety, logs, origin, params, excitation)
 

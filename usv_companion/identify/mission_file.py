@@ -26,9 +26,13 @@ from ..config import ConfigError, Section
 from .excitation import DIRECTIONS, KINDS, ExcitationConfig, Manoeuvre
 
 
-def excitation_from(sec: Section, fence=None) -> ExcitationConfig:
+def excitation_from(sec: Section, fence=None, profile=None) -> ExcitationConfig:
     """Parse a mission's `excitation:` section (every key checked). With `fence` (the
-    mission's safety.geofence) it must be a polygon holding the start point."""
+    mission's safety.geofence) it must be a polygon holding the start point; with `profile`
+    (output.profile) one that commands the propellers (not guided_velocity)."""
+    if profile == "guided_velocity":
+        raise ConfigError(sec.file, "output.profile", "guided_velocity cannot fly an excitation section: the "
+                          "manoeuvres command the propellers (use ardupilot_skid, ardupilot_passthrough or sitl_exact)")
     d = ExcitationConfig(manoeuvres=())
     start = None
     if sec.has("start"):
