@@ -99,14 +99,19 @@ class SlidingModeController:
         self.int_vx = 0.0
         self.int_vy = 0.0
         self.guard = False
+        self.surge_limited = False
 
-    def surge(self, yaw: float, vx: float, vy: float, w: float, F, dF) -> tuple[float, float]:
-        """(f, S1) of Eqs. 28-31."""
+    def surge(self, yaw: float, vx: float, vy: float, w: float, F, dF,
+              surge_limit: float = math.inf) -> tuple[float, float]:
+        """(f, S1) of Eqs. 28-31; v_xd capped at `surge_limit` (held constant while capped)."""
         p, c = self.p, self.c
         ex, ey = (math.cos(yaw), math.sin(yaw)), (-math.sin(yaw), math.cos(yaw))
         vxd = F[0] * ex[0] + F[1] * ex[1]
         vyd = F[0] * ey[0] + F[1] * ey[1]
         dvxd = w * vyd + dF[0] * ex[0] + dF[1] * ex[1]
+        self.surge_limited = vxd > surge_limit
+        if self.surge_limited:
+            vxd, dvxd = surge_limit, 0.0
         evx = vx - vxd
         s1 = evx + c.lambda1 * self.int_vx
         nominal = p.m11 * (dvxd - c.lambda1 * evx)
@@ -142,8 +147,9 @@ class SlidingModeController:
         K = (1.0 + c.uncertainty) * (c.eta2 + c.uncertainty * A_model)
         return (-A - K * sat(s2 / c.boundary2)) / b, s2
 
-    def compute(self, yaw, vx, vy, w, F, dF, ddF_of_f) -> ControlOutput:
-        """One control step. `ddF_of_f(f)` returns F'' for the body acceleration f implies."""
+    def compute(self, yaw, vx, vy, w, F, dF, ddF_of_f, surge_limit: float = math.inf) -> ControlOutput:
+        """One control step. `ddF_of_f(f)` returns F'' for the body acceleration f implies;
+        `surge_limit` caps the surge reference (the safety filter's speed along the bow)."""
         c = self.c
         speed = math.hypot(F[0], F[1])
         off = abs(wrap_angle(math.atan2(F[1], F[0]) - yaw)) if speed > 0 else 0.0
@@ -154,8 +160,8 @@ class SlidingModeController:
         elif not self.guard and off > c.guard_enter_rad:
             self.guard = True
         if self.guard:
-            return self._turn(yaw, vx, vy, w, F, speed)
-        f, s1 = self.surge(yaw, vx, vy, w, F, dF)
+            return self._turn(yaw, vx, vy, w, F, speed, surge_limit)
+        f, s1 = self.surge(yaw, vx, vy, w, F, dF, surge_limit)
         T, s2 = self.lateral(yaw, vx, vy, w, f, F, dF, ddF_of_f(f))
         band = c.lateral_band_mps
         if band > 0.0:
@@ -174,20 +180,23 @@ class SlidingModeController:
         wn = self.c.guard_bandwidth_rad_s
         return p.m33 * (wn * wn * err - 2.0 * wn * w) + (p.m22 - p.m11) * vx * vy + p.d3 * spow(w, p.alpha3)
 
-    def _turn(self, yaw, vx, vy, w, F, speed) -> ControlOutput:
+    def _turn(self, yaw, vx, vy, w, F, speed, surge_limit: float = math.inf) -> ControlOutput:
         """The guard: turn toward F with the vessel's own inertia, moving along it meanwhile."""
         p, c = self.p, self.c
         T = self._heading_moment(yaw, vx, vy, w, F)
         v_ref = max(F[0] * math.cos(yaw) + F[1] * math.sin(yaw), -0.5 * speed)
         if self.min_turn_speed > 0.0:
             v_ref = max(v_ref, self.min_turn_speed)
+        v_ref = min(v_ref, surge_limit)
         f = p.m11 * c.lambda1 * (v_ref - vx) - p.m22 * vy * w + p.d1 * spow(vx, p.alpha1)
         return ControlOutput(f, T, 0.0, 0.0, "guard")
 
     def integrate(self, dt: float, yaw, vx, vy, F, saturated: bool):
-        """Advance the surface integrals, frozen while saturated or in the guard."""
+        """Advance the surface integrals, frozen while saturated or in the guard (the surge
+        integral also while its reference was capped)."""
         if saturated or self.guard or dt <= 0.0:
             return
         c, s = math.cos(yaw), math.sin(yaw)
-        self.int_vx += dt * (vx - (F[0] * c + F[1] * s))
+        if not self.surge_limited:
+            self.int_vx += dt * (vx - (F[0] * c + F[1] * s))
         self.int_vy += dt * (vy - (-F[0] * s + F[1] * c))

@@ -73,7 +73,8 @@ class Pilot:
             ja = self.planner.along(n, e, t, F, acc)
             return ddF0[0] + ja[0], ddF0[1] + ja[1]
 
-        out = self.controller.compute(yaw, vx, vy, w, Fw, dF, ddF_of_f)
+        bow_limit = self.planner.bow_speed_limit(n, e, yaw, t) - (cn * c + ce * s)   # through the water
+        out = self.controller.compute(yaw, vx, vy, w, Fw, dF, ddF_of_f, bow_limit)
         vessel = self.config.vessel
         if not (math.isfinite(out.f) and math.isfinite(out.T)):
             raise ArithmeticError(f"controller produced a non-finite wrench at t={t}")

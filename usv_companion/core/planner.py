@@ -21,14 +21,19 @@ random scenes (docs/planner.md, with the campaign figures):
    obstacle's motion, enters it within `horizon_s` (`prediction.blocking_entry`), and the
    rotation sense is chosen in the obstacle's own frame;
 4. circulation: the limit cycle's rate is set from a tangential speed (`cycle_speed_fraction`
-   of the cap, Omega_bar = v / sqrt((a^2 + b^2)/2)) rather than one rate for every size, and
-   raised by the obstacle's own spin where that spin opposes it, so the vessel never sits on a
-   cycle that turns as fast against it;
+   of the cap, Omega_bar = v / sqrt((a^2 + b^2)/2)) rather than one rate for every size, its
+   convergence gain k_bar scaled with it (the paper's k_bar/Omega_bar), and raised by the
+   obstacle's own spin where that spin opposes it, so the vessel never sits on a cycle that
+   turns as fast against it; a spinning ellipse is planned around as the shape it sweeps while
+   the vessel passes (`_swept`), and around a cluster the rotation sense is kept from one
+   obstacle to the next;
 5. safety filter on every obstacle in reach, real ellipses plus the hull margin, at a rate the
    vessel can brake for (`safety.BarrierFilter`);
 6. the speed cap applied to the final desired velocity (after blend and filter);
 7. urgency: an obstacle predicted within the braking distance plus a hull length overrides the
-   dwell time.
+   dwell time (but never to go straight back to the obstacle just left);
+8. the bow speed limit (`bow_speed_limit`): the controller never drives along its bow faster
+   than the safety filter allows, so a boat turning away from an obstacle does not run into it.
 
 Hysteresis, so that pose noise does not make the plan flicker (docs/paper-notes.md):
 - an obstacle the vessel is inside blocks only if the LOS points further inward;
@@ -167,6 +172,13 @@ class Planner:
                 ve += deficit * ge / g2
         return vn, ve
 
+    def bow_speed_limit(self, north: float, east: float, yaw: float, t: float) -> float:
+        """Safe mode: the fastest the vessel may move along its bow (`safety.BarrierFilter.
+        speed_limit_along`); unlimited in paper mode."""
+        if not self.safe or not self.barrier.watched:
+            return math.inf
+        return self.barrier.speed_limit_along(north, east, t, math.cos(yaw), math.sin(yaw))
+
     def derivatives(self, north: float, east: float, t: float, vel: tuple[float, float]):
         """(F, dF/dt, d2F/dt2 at zero acceleration) of the desired velocity along the motion.
 
@@ -254,7 +266,7 @@ class Planner:
         planning ellipse, the hull-inflated obstacles for the safety filter)."""
         cfg = self.config
         hull = [ob.inflated(cfg.inflation_m) for ob in obstacles]
-        inflated = [ob.inflated(_clearance_for(ob, self.clearance_m, target)) for ob in hull]
+        inflated = [self._swept(ob.inflated(_clearance_for(ob, self.clearance_m, target))) for ob in hull]
         if self._merger is not None:
             planning = self._merger.plan(inflated, north, east, target.north, target.east)
         else:
@@ -406,6 +418,19 @@ class Planner:
         self._blend = (QuinticBlend(t, t1, d_prev[0] - d_new[0], r_prev[0] - r_new[0]),
                        QuinticBlend(t, t1, d_prev[1] - d_new[1], r_prev[1] - r_new[1]))
         self._last_switch_t = t
+
+    def _swept(self, ob: EllipseObstacle) -> EllipseObstacle:
+        """A spinning ellipse as the vessel meets it: while the vessel goes half round it (time
+        pi r / v at the cycle speed) it turns by |phi_dot| pi r / v, so its minor axis is
+        widened toward the major one by that fraction w (a fast-spinning stick is a disc), and
+        what remains of its spin is (1 - w) phi_dot. The safety filter keeps the true shape."""
+        if ob.turn_rate == 0.0 or ob.a == ob.b:
+            return ob
+        r = math.sqrt(0.5 * (ob.a ** 2 + ob.b ** 2))
+        speed = max(self.config.cycle_speed_fraction, 0.1) * self.config.speed_cap_mps
+        w = min(1.0, abs(ob.turn_rate) * math.pi * r / speed)
+        return EllipseObstacle(ob.id, ob.north, ob.east, ob.a, ob.b + (ob.a - ob.b) * w, ob.orientation,
+                               ob.vn, ob.ve, ob.turn_rate * (1.0 - w))
 
     def _cycle_rate(self, ob: EllipseObstacle, sigma: int) -> float:
         """|Omega_bar| for a new limit cycle: the configured rate (paper mode), or a tangential

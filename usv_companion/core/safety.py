@@ -104,6 +104,35 @@ class BarrierFilter:
         return vn, ve
 
 
+    def speed_limit_along(self, north: float, east: float, t: float, dn: float, de: float) -> float:
+        """The largest speed u (m/s, negative: must back away) at which motion along the unit
+        direction (dn, de) keeps every watched obstacle's constraint: u grad rho . d >=
+        -gamma h + grad rho . (v_o + phi_dot x r). The controller caps its surge reference by
+        it along the bow: a boat turning away from an obstacle must not drive into it meanwhile
+        (the desired velocity can be safe while the arc that reaches it is not)."""
+        gamma = self.rate
+        dt = t - self._t
+        limit = math.inf
+        for ob in self._watched:
+            x1 = north - (ob.north + ob.vn * dt)
+            x2 = east - (ob.east + ob.ve * dt)
+            phi = ob.orientation + ob.turn_rate * dt
+            c, s = math.cos(phi), math.sin(phi)
+            u = (c * x1 + s * x2) / ob.a
+            v = (-s * x1 + c * x2) / ob.b
+            rho = math.sqrt(u * u + v * v)
+            if rho < 1e-9:
+                continue
+            gu, gv = u / (ob.a * rho), v / (ob.b * rho)
+            gn, ge = c * gu - s * gv, s * gu + c * gv
+            g = gn * dn + ge * de
+            if g >= 0.0:
+                continue                                     # moving along d opens the distance
+            need = -gamma * (rho - 1.0) + gn * (ob.vn - ob.turn_rate * x2) + ge * (ob.ve + ob.turn_rate * x1)
+            limit = min(limit, need / g)
+        return limit
+
+
 def braking_rate(max_reverse_n: float, m11: float, d1: float, alpha1: float, speed_cap: float) -> float:
     """a_brake / V: a barrier rate at which the approach speed gamma d can always be shed.
 
