@@ -1,5 +1,8 @@
 """Planning ellipses: touching inflated obstacles merged into one (paper Section 2.3).
 
+"Touching" is within `gap_m` (the planner uses one hull length): a gap the vessel could only
+thread between two cycles' barriers, bow-on and crawling, is planned as closed.
+
 The planner inflates every ellipse by the hull margin and the clearance. Where two inflated
 ellipses touch, the vessel cannot pass between them, yet each limit-cycle field sees only one
 ellipse: the vessel is steered into the cusp between them. So each group of touching inflated
@@ -40,7 +43,8 @@ class _Cached:
 
 
 class Merger:
-    def __init__(self, tolerance_m: float = 0.02, samples: int = 24, tol: float = 1e-2):
+    def __init__(self, gap_m: float = 0.0, tolerance_m: float = 0.02, samples: int = 24, tol: float = 1e-2):
+        self.gap_m = gap_m
         self.tolerance_m = tolerance_m
         self.samples, self.tol = samples, tol
         self._cache: dict[tuple[int, ...], _Cached] = {}
@@ -51,7 +55,7 @@ class Merger:
         """Planning ellipses for `inflated` (already inflated), in a deterministic order. A
         group is not merged while its enclosing ellipse holds the vessel or the target (but
         none of its members does the target: the way to it lies between them)."""
-        groups = touching_groups(inflated)
+        groups = touching_groups(inflated, 0.5 * self.gap_m)
         out: list[PlanningEllipse] = []
         live = set()
         for g in groups:

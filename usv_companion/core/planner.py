@@ -15,8 +15,9 @@ random scenes (docs/planner.md, with the campaign figures):
 1. clearance: the ellipses are inflated beyond the hull margin by `clearance_hull_lengths`
    times the hull length, what the controller cannot promise; the limit cycle lies there, not
    on the obstacle;
-2. merging (Section 2.3): touching inflated ellipses are planned around as one enclosing
-   ellipse, so a gap narrower than the vessel is closed (`merging.Merger`);
+2. merging (Section 2.3): inflated ellipses that touch, or leave a gap of less than a hull
+   length, are planned around as one enclosing ellipse, so a gap narrower than the vessel is
+   closed (`merging.Merger`);
 3. prediction: an obstacle blocks if the vessel's straight run to the target, relative to the
    obstacle's motion, enters it within `horizon_s` (`prediction.blocking_entry`), and the
    rotation sense is chosen in the obstacle's own frame;
@@ -117,7 +118,7 @@ class Planner:
         m = vessel.model
         self.safe = not config.paper_mode
         self.clearance_m = config.clearance_hull_lengths * vessel.length_m if self.safe else 0.0
-        self._merger = Merger() if self.safe and config.merge_touching else None
+        self._merger = Merger(vessel.length_m) if self.safe and config.merge_touching else None
         brake = braking_rate(vessel.max_reverse_n, m.m11, m.d1, m.alpha1, cap)
         gamma = min(config.barrier_rate, brake)
         self.barrier = BarrierFilter(gamma if config.barrier_rate > 0.0 else 0.0, config.barrier_margin_m, cap,
