@@ -24,6 +24,7 @@ from ..core.obstacles import ObstacleSet
 from ..core.pilot import Pilot
 from ..core.types import EllipseObstacle, Status, ThrustCommand
 from ..core.vessel import ThrusterCurve
+from ..identify.excitation import ExcitationProgram
 from ..mavlink import dialect as d
 from ..mavlink.messages import ellipse_from_message, local_to_global
 from ..mavlink.modes import mode_name, mode_number
@@ -69,7 +70,8 @@ def _vessel_limited(mission: Mission):
 class Companion:
     def __init__(self, mission: Mission, camera=None):
         self.m = mission
-        self.pilot = Pilot(_vessel_limited(mission))
+        self.pilot = Pilot(_vessel_limited(mission)) if mission.excitation is None else ExcitationProgram(
+            mission.excitation, mission.pilot.vessel, mission.safety.geofence, mission.safety.max_thrust_fraction)
         link = mission.link
         self.profile = make_profile(mission.output, mission.pilot.vessel, link.target_system, link.target_component)
         self.clock = VehicleClock()
@@ -242,6 +244,8 @@ class Companion:
         if fence and not point_in_polygon(pose.north, pose.east, list(fence)):
             out += self._enter_failsafe("outside geofence")
             return out + self.profile.stop(self._t_ms())
+        if self.m.excitation is not None and (held := self._excitation_held()) is not None:
+            return out + held
         target = self.target_in.at(t)
         obstacles = self._obstacles(t)
         try:
@@ -255,6 +259,7 @@ class Companion:
             return out + self.profile.stop(self._t_ms())
         self.last_cmd, self.last_status = cmd, status
         self.steps += 1
+        out += [self._text(d.MAV_SEVERITY_INFO, s) for s in getattr(self.pilot, "announcements", list)()]
         out += self.profile.command(cmd, status, int(t * 1000))
         try:                                     # reporting must never cost a command
             out += self._report(t, pose, status, target, obstacles)
@@ -303,6 +308,15 @@ class Companion:
                                 ("usv_fport", self.last_cmd.port_n), ("usv_fstbd", self.last_cmd.starboard_n)):
                 out.append(Outgoing(d.MAVLink_named_value_float_message(ms, name.encode(), float(value))))
         return out
+
+    def _excitation_held(self) -> Optional[list[Outgoing]]:
+        """The identification flight runs only armed in the profile's mode (None: go on); once
+        begun, a disarm or mode change (the operator taking over) ends it (docs/identify.md)."""
+        if self.armed and self.mode is not None and mode_name(self.mode) in REQUIRED_MODES[self.m.output.profile]:
+            return None
+        if self.pilot.started:
+            self.pilot.resume("takeover")
+        return [self._text(d.MAV_SEVERITY_INFO, s) for s in self.pilot.announcements()] + self.profile.stop(self._t_ms())
 
     def _check_stale(self) -> list[Outgoing]:
         now, last = self.clock.now, self._last_pose_t
