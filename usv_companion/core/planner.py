@@ -15,20 +15,26 @@ random scenes (docs/planner.md, with the campaign figures):
 1. clearance: the ellipses are inflated beyond the hull margin by `clearance_hull_lengths`
    times the hull length, what the controller cannot promise; the limit cycle lies there, not
    on the obstacle;
-2. merging (Section 2.3): touching inflated ellipses are planned around as one enclosing
-   ellipse, so a gap narrower than the vessel is closed (`merging.Merger`);
+2. merging (Section 2.3): inflated ellipses that touch, or leave a gap of less than a hull
+   length, are planned around as one enclosing ellipse, so a gap narrower than the vessel is
+   closed (`merging.Merger`);
 3. prediction: an obstacle blocks if the vessel's straight run to the target, relative to the
    obstacle's motion, enters it within `horizon_s` (`prediction.blocking_entry`), and the
    rotation sense is chosen in the obstacle's own frame;
 4. circulation: the limit cycle's rate is set from a tangential speed (`cycle_speed_fraction`
-   of the cap, Omega_bar = v / sqrt((a^2 + b^2)/2)) rather than one rate for every size, and
-   raised by the obstacle's own spin where that spin opposes it, so the vessel never sits on a
-   cycle that turns as fast against it;
+   of the cap, Omega_bar = v / sqrt((a^2 + b^2)/2)) rather than one rate for every size, its
+   convergence gain k_bar scaled with it (the paper's k_bar/Omega_bar), and raised by the
+   obstacle's own spin where that spin opposes it, so the vessel never sits on a cycle that
+   turns as fast against it; a spinning ellipse is planned around as the shape it sweeps while
+   the vessel passes (`_swept`), and around a cluster the rotation sense is kept from one
+   obstacle to the next;
 5. safety filter on every obstacle in reach, real ellipses plus the hull margin, at a rate the
    vessel can brake for (`safety.BarrierFilter`);
 6. the speed cap applied to the final desired velocity (after blend and filter);
 7. urgency: an obstacle predicted within the braking distance plus a hull length overrides the
-   dwell time.
+   dwell time (but never to go straight back to the obstacle just left);
+8. the bow speed limit (`bow_speed_limit`): the controller never drives along its bow faster
+   than the safety filter allows, so a boat turning away from an obstacle does not run into it.
 
 Hysteresis, so that pose noise does not make the plan flicker (docs/paper-notes.md):
 - an obstacle the vessel is inside blocks only if the LOS points further inward;
@@ -69,7 +75,7 @@ class PlannerConfig:
     cycle_gain: float = 0.04           # k_bar on limit cycles
     cycle_rate: float = 0.05           # Omega_bar (rad/s), magnitude (paper mode, or fraction 0)
     transition_s: float = 0.2          # ramp and blend period (paper Section 4)
-    speed_cap_mps: float = 1.2         # desired-speed cap, direction kept (paper-notes item 4)
+    speed_cap_mps: float = 1.2         # desired-speed cap, direction kept (docs/paper-notes.md, 2.4)
     inflation_m: float = 0.0           # added to both semi-axes (hull half-length + margin)
     dwell_s: float = 1.0
     reengage_shrink: float = 0.95
@@ -112,7 +118,7 @@ class Planner:
         m = vessel.model
         self.safe = not config.paper_mode
         self.clearance_m = config.clearance_hull_lengths * vessel.length_m if self.safe else 0.0
-        self._merger = Merger() if self.safe and config.merge_touching else None
+        self._merger = Merger(vessel.length_m) if self.safe and config.merge_touching else None
         brake = braking_rate(vessel.max_reverse_n, m.m11, m.d1, m.alpha1, cap)
         gamma = min(config.barrier_rate, brake)
         self.barrier = BarrierFilter(gamma if config.barrier_rate > 0.0 else 0.0, config.barrier_margin_m, cap,
@@ -166,6 +172,13 @@ class Planner:
                 vn += deficit * gn / g2
                 ve += deficit * ge / g2
         return vn, ve
+
+    def bow_speed_limit(self, north: float, east: float, yaw: float, t: float) -> float:
+        """Safe mode: the fastest the vessel may move along its bow (`safety.BarrierFilter.
+        speed_limit_along`); unlimited in paper mode."""
+        if not self.safe or not self.barrier.watched:
+            return math.inf
+        return self.barrier.speed_limit_along(north, east, t, math.cos(yaw), math.sin(yaw))
 
     def derivatives(self, north: float, east: float, t: float, vel: tuple[float, float]):
         """(F, dF/dt, d2F/dt2 at zero acceleration) of the desired velocity along the motion.
@@ -254,7 +267,7 @@ class Planner:
         planning ellipse, the hull-inflated obstacles for the safety filter)."""
         cfg = self.config
         hull = [ob.inflated(cfg.inflation_m) for ob in obstacles]
-        inflated = [ob.inflated(_clearance_for(ob, self.clearance_m, target)) for ob in hull]
+        inflated = [self._swept(ob.inflated(_clearance_for(ob, self.clearance_m, target))) for ob in hull]
         if self._merger is not None:
             planning = self._merger.plan(inflated, north, east, target.north, target.east)
         else:
@@ -406,6 +419,19 @@ class Planner:
         self._blend = (QuinticBlend(t, t1, d_prev[0] - d_new[0], r_prev[0] - r_new[0]),
                        QuinticBlend(t, t1, d_prev[1] - d_new[1], r_prev[1] - r_new[1]))
         self._last_switch_t = t
+
+    def _swept(self, ob: EllipseObstacle) -> EllipseObstacle:
+        """A spinning ellipse as the vessel meets it: while the vessel goes half round it (time
+        pi r / v at the cycle speed) it turns by |phi_dot| pi r / v, so its minor axis is
+        widened toward the major one by that fraction w (a fast-spinning stick is a disc), and
+        what remains of its spin is (1 - w) phi_dot. The safety filter keeps the true shape."""
+        if ob.turn_rate == 0.0 or ob.a == ob.b:
+            return ob
+        r = math.sqrt(0.5 * (ob.a ** 2 + ob.b ** 2))
+        speed = max(self.config.cycle_speed_fraction, 0.1) * self.config.speed_cap_mps
+        w = min(1.0, abs(ob.turn_rate) * math.pi * r / speed)
+        return EllipseObstacle(ob.id, ob.north, ob.east, ob.a, ob.b + (ob.a - ob.b) * w, ob.orientation,
+                               ob.vn, ob.ve, ob.turn_rate * (1.0 - w))
 
     def _cycle_rate(self, ob: EllipseObstacle, sigma: int) -> float:
         """|Omega_bar| for a new limit cycle: the configured rate (paper mode), or a tangential

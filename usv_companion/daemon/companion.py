@@ -141,6 +141,11 @@ class Companion:
     def target_in(self):
         return self.picture.target
 
+    @property
+    def pilot(self):
+        """What flies: the Pilot, or the excitation program of an identification mission."""
+        return self.control.pilot
+
     def obstacles(self, t: float):
         return self.picture.obstacles(t)
 
@@ -344,6 +349,7 @@ class Companion:
             return out + self._stop()
         self.last_cmd, self.last_status = res.command, res.status
         self.steps += 1
+        out += self._said()
         out += self._commanded(self.profile.command(res.command, res.status, int(t * 1000)))
         try:                                     # a report must never cost the command above
             out += self.reporter.after_step(t, pose, res.status, res.command, target, obstacles, self.steps)
@@ -368,12 +374,19 @@ class Companion:
             return []
         return self.engagement.enter_failsafe(why, self.clock.now)
 
+    def _said(self) -> list[Outgoing]:
+        return [Outgoing(statustext(d.MAV_SEVERITY_INFO, s)) for s in self.control.announcements()]
+
     def _apply(self, up: Update) -> list[Outgoing]:
         out = list(up.out)
         if up.release:
+            if self.control.program and self.control.pilot.started:
+                self.control.resume("takeover")  # the operator took over: the program ends
+                out += self._said()
             out += self.profile.stop(self._t_ms()) + self.profile.release()
         if up.engaged:
-            self.control.resume()
+            if not self.control.program:         # (a program ended by the takeover stays ended)
+                self.control.resume()
             self._last_pose_t = None
         return out
 

@@ -32,6 +32,7 @@ from ..core.obstacles import ObstacleSet
 from ..core.pilot import Pilot, PilotConfig
 from ..core.types import Pose, Status, ThrustCommand
 from ..core.vessel import ThrusterCurve
+from ..identify.excitation import ExcitationProgram
 from .mission import Mission
 
 log = logging.getLogger(__name__)
@@ -85,7 +86,11 @@ class ControlStep:
     def __init__(self, mission: Mission, counters: Counter, max_speed_mps: float = math.inf,
                  max_yaw_rate: float = math.inf, design_period_s: Optional[float] = None):
         self.mission = mission
-        self.pilot = Pilot(vessel_limited(mission))
+        #: with an `excitation:` section the identification manoeuvres fly instead of the Pilot
+        #: (open loop, same step signature; docs/identify.md)
+        self.program = mission.excitation is not None
+        self.pilot = Pilot(vessel_limited(mission)) if not self.program else ExcitationProgram(
+            mission.excitation, mission.pilot.vessel, mission.safety.geofence, mission.safety.max_thrust_fraction)
         self.curve = mission.pilot.vessel.thrusters          # the real propellers
         self.geofence = list(mission.safety.geofence)
         self.counters = counters
@@ -96,17 +101,25 @@ class ControlStep:
         self.thrust_scale = 1.0
         self._faster_since: Optional[float] = None
 
-    def resume(self) -> None:
-        """After a gap (failsafe, restart): the estimate restarts from the next pose."""
-        self.pilot.resume()
+    def resume(self, why: str = "failsafe") -> None:
+        """After a gap (failsafe, restart, the operator's takeover): the estimate restarts from
+        the next pose (an excitation program stops, or skips to its next manoeuvre)."""
+        if self.program:
+            self.pilot.resume(why)
+        else:
+            self.pilot.resume()
         self.last_t = None
+
+    def announcements(self) -> list[str]:
+        """What the excitation program has to say to the operator since the last call."""
+        return self.pilot.announcements() if self.program else []
 
     def outside_geofence(self, pose: Pose) -> bool:
         return bool(self.geofence) and not point_in_polygon(pose.north, pose.east, self.geofence)
 
     def step(self, t: float, pose: Pose, target, obstacles) -> StepResult:
         """One Pilot step (the caller has checked the geofence)."""
-        if self.last_t is not None:
+        if self.last_t is not None and not self.program:
             gap = t - self.last_t
             if gap > MAX_STEP_GAP_S:
                 self.counters["estimate_restarted_after_gap"] += 1
@@ -125,7 +138,7 @@ class ControlStep:
             self.counters["non_finite_command"] += 1
             self.resume()
             return StepResult(None, refused="non-finite command")
-        vx, vy, w = status.estimate[3:6]
+        vx, vy, w = status.estimate[3:6] if not self.program else (0.0, 0.0, 0.0)
         if math.hypot(vx, vy) > RUNAWAY_FACTOR * self.max_speed or abs(w) > RUNAWAY_FACTOR * self.max_yaw_rate:
             self.counters["estimate_ran_away"] += 1
             log.warning("estimate ran away at t=%.3f (v = %.3g m/s, r = %.3g rad/s): restarting it",
@@ -141,6 +154,8 @@ class ControlStep:
 
         Down at once, up only after `SPEED_UP_AFTER_S` of vehicle time of better rates, and
         neither for less than three quarters of a step (no flapping between levels)."""
+        if self.program:
+            return None                          # open loop: no control rate to keep up
         behind = self.interval_s / (SLOW_DOWN_AFTER * self.design_period_s)
         raw = min(1.0, max(MIN_THRUST_SCALE, 1.0 / behind)) if behind > 0 else 1.0
         band = 0.75 * THRUST_SCALE_STEP

@@ -69,4 +69,14 @@ def connect(device: str, source_system: int = 255, source_component: int = 190, 
     return conn
 
 
+def __getattr__(name: str):
+    """`usv_companion.mavlink.mavutil`: pymavlink's mavutil, imported on first use (MAVLink 2 by
+    default), unchanged."""
+    if name == "mavutil":
+        os.environ.setdefault("MAVLINK20", "1")
+        from pymavlink import mavutil
+        return mavutil
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 __all__ = ["dialect", "connect", "signing_key", "load_signing_key", "GENERATED_WITH_PYMAVLINK"]
