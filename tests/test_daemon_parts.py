@@ -163,3 +163,12 @@ def test_peer_lock_takes_a_vehicle_heartbeat_only_and_relocks_after_silence():
     assert lock.accept(odometry(0.3, 0, 0, 0), vehicle, 2.0)
     assert not lock.screen(stranger, 2.5) and not lock.accept(heartbeat(), stranger, 2.5)
     assert PeerLock(1, 1, listening=False).accept(gcs_hb, None, 0.0)             # TCP, serial: one peer
+
+
+def test_a_renamed_parameter_is_read_under_either_name():
+    """Rover 4.7 answers MAV_GCS_SYSID, not SYSID_MYGCS: the skid parameters still complete."""
+    hs = Handshake(1, 1, {}, {}, ("RC1_MIN", "SYSID_MYGCS"), DecisionLog(), lambda: True)
+    asked = {o.msg.param_id for o in hs.tick(0.0) if o.msg.get_type() == "PARAM_REQUEST_READ"}
+    assert asked == {"RC1_MIN", "SYSID_MYGCS", "MAV_GCS_SYSID"}
+    assert hs.on_param_value("RC1_MIN", 1100.0) is None
+    assert hs.on_param_value("MAV_GCS_SYSID", 250.0) == {"RC1_MIN": 1100.0, "SYSID_MYGCS": 250.0}

@@ -442,11 +442,11 @@ class Companion:
         try:
             check_param(name, value)
         except BadMessage as exc:
-            if not math.isfinite(value) or name not in self.handshake.read_params:
+            if not math.isfinite(value) or name not in self.handshake.read_names:
                 raise
             # the autopilot says something that cannot be: fly on the mission's own value
             self.counters["param_out_of_range"] += 1
-            value = self.profile.configured_parameters()[name]
+            value = self.profile.configured_parameters()[self.handshake.read_names[name]]
             if name not in self._warned_params:
                 self._warned_params.add(name)
                 log.warning("%s; using the mission's %g", exc, value)

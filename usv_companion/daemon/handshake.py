@@ -4,7 +4,10 @@ and the parameters an output profile reads, each retried until it takes.
 Sans I/O: `tick(wall)` returns the requests due; `on_stream`, `on_param_value` take the
 autopilot's answers (range-checked by the caller). Parameters the mission sets are confirmed by the autopilot's PARAM_VALUE,
 or given up on after `PARAM_TIMEOUT_S`; those the profile reads are asked for once a second
-until every one has arrived, then handed over together (`on_param_value` returns them).
+until every one has arrived, then handed over together (`on_param_value` returns them). A
+parameter Rover renamed is asked for under each name (`PARAM_ALIASES`: SYSID_MYGCS became
+MAV_GCS_SYSID in Rover 4.7, which does not answer for the old name) and handed over under the
+name the profile asked for.
 """
 
 from __future__ import annotations
@@ -20,6 +23,8 @@ from .records import DecisionLog, Periodic
 log = logging.getLogger(__name__)
 
 PARAM_TIMEOUT_S = 10.0         # give up on confirming autopilot_params after this
+#: parameter name the profiles use -> its other names on some Rover versions
+PARAM_ALIASES = {"SYSID_MYGCS": ("MAV_GCS_SYSID",)}
 STREAM_RETRY_S = 2.0
 PARAM_RETRY_S = 1.0
 
@@ -31,6 +36,9 @@ class Handshake:
         self.ts, self.tc = target_system, target_component or 1
         self.streams = dict(streams)                # message id -> rate (Hz)
         self.set_params, self.read_params = dict(set_params), tuple(read_params)
+        #: every name a read parameter may answer under -> the name the profile asked for
+        self.read_names = {alias: name for name in self.read_params
+                           for alias in (name, *PARAM_ALIASES.get(name, ()))}
         self.records, self.origin_known = records, origin_known
         self.timer = Periodic()
         self.streams_ok: set[int] = set()
@@ -59,6 +67,7 @@ class Handshake:
         if name in self.pending and abs(self.pending[name] - value) <= 1e-6 * max(1.0, abs(value)):
             del self.pending[name]
             self.records.add("event", event="param_set", name=name, value=value)
+        name = self.read_names.get(name, name)
         if name in self.read_params and name not in self.read:
             self.read[name] = value
             if len(self.read) == len(self.read_params):
@@ -78,9 +87,9 @@ class Handshake:
             for name, value in self.pending.items():
                 out.append(Outgoing(d.MAVLink_param_set_message(self.ts, self.tc, name.encode(), float(value),
                                                                 d.MAV_PARAM_TYPE_REAL32)))
-            for name in self.read_params:
+            for alias, name in self.read_names.items():
                 if name not in self.read:
-                    out.append(Outgoing(d.MAVLink_param_request_read_message(self.ts, self.tc, name.encode(), -1)))
+                    out.append(Outgoing(d.MAVLink_param_request_read_message(self.ts, self.tc, alias.encode(), -1)))
         if self.pending:
             if self.deadline is None:
                 self.deadline = wall + PARAM_TIMEOUT_S
