@@ -15,6 +15,8 @@ from usv_companion.daemon.demo import mission_for, run_demo
 from usv_companion.mavlink.transport import free_udp_port
 from usv_companion.simulation.offline import simulate
 
+pytestmark = pytest.mark.slow          # the SITL as its own process
+
 
 def offline_sequence(path):
     """The offline simulator's trajectory sequence with the daemon's planner settings."""

@@ -7,6 +7,7 @@ import socket
 import time
 
 import numpy as np
+import pytest
 
 from conftest import SCENARIOS
 from sitl.testing import UdpRelay
@@ -18,6 +19,8 @@ from usv_companion.mavlink import dialect as d
 from usv_companion.mavlink.transport import free_udp_port
 
 EXPERIMENT = SCENARIOS / "paper_experiment.yaml"
+
+pytestmark = pytest.mark.slow          # the SITL as its own process
 
 
 def through_relay(monkeypatch, relay_for):

@@ -115,6 +115,7 @@ def test_state_machine_under_fuzzing(profile, caplog):
     assert c.counters["report_error"] == 0
 
 
+@pytest.mark.slow
 def test_a_fuzzed_flight_still_catches_with_no_collision(tmp_path, monkeypatch, caplog):
     """Every kind of mutant but forged operator actions (a well-formed "disarmed" heartbeat is
     obeyed: the state-machine test above has those)."""
