@@ -409,6 +409,7 @@ class Companion:
         self.picture.restart()
         self.handshake.restart()
         self.engagement.restart(self._now)
+        self.reporter.restart()
         self.timer.reset()
         if self.picture.origin_source == "GPS_GLOBAL_ORIGIN":
             self.picture.origin_source = "GPS_GLOBAL_ORIGIN before a restart"   # may move now

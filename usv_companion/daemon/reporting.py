@@ -31,6 +31,12 @@ class Reporter:
         self._inside: set[int] = set()
         self._last_named_t = -math.inf
 
+    def restart(self) -> None:
+        """The autopilot restarted (a new run): a catch is news again."""
+        self.caught_t = None
+        self._inside = set()
+        self._last_named_t = -math.inf
+
     def after_step(self, t: float, pose, status: Status, cmd: ThrustCommand, target, obstacles,
                    steps: int) -> list[Outgoing]:
         out = []
