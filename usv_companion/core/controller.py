@@ -31,10 +31,12 @@ with vx' evaluated from the model at the surge force f just computed. Then
     T = (-A - K sat(S2/phi2)) / b,   K = (1 + delta) (eta2 + delta |A|_model)
 where |A|_model sums the magnitudes of A's model terms. b is regularised to |b| >= b_min
 (sign kept): it vanishes where v_xd = (m11/m22) vx. Near that set, and beyond it (a vessel
-faster than its desired surge speed, braking), T from the law flips sign with small errors and
-the bow is driven away from the desired velocity: on random scenes that ran boats into the
-obstacle they circled. So T is blended, by the margin m = v_xd - (m11/m22) vx over
-`lateral_band_mps`, into the heading moment below (weight clip(m / band, 0, 1) on the law).
+faster than its desired surge speed, braking), T from the law flips sign with small errors; and
+with the desired velocity well off the bow the law makes sway by yawing away from it (it
+regulates sway, not heading). On random scenes both ran boats into the obstacle they circled.
+So T is blended into the heading moment below where the law cannot track (`_law_weight`: by
+the margin m = v_xd - (m11/m22) vx over `lateral_band_mps`, and by the angle off the bow
+between `heading_blend_start_rad` and `heading_blend_end_rad`).
 
 Practical guards (docs/paper-notes.md): when the desired velocity is more than `guard_enter_rad`
 off the bow the sliding surfaces would be met driving astern, so a heading law turns the boat
@@ -76,6 +78,8 @@ class ControllerConfig:
     guard_min_speed_mps: float = 0.05
     guard_bandwidth_rad_s: float = 1.5    # w_n of the guard's (and the fallback's) heading response
     lateral_band_mps: float = 0.1         # fallback band on v_xd - (m11/m22) v_x; 0: the SMC everywhere
+    heading_blend_start_rad: float = math.radians(30.0)   # desired velocity this far off the bow:
+    heading_blend_end_rad: float = math.radians(60.0)     # ... blend to the heading law (equal: off)
 
 
 @dataclass
@@ -100,6 +104,7 @@ class SlidingModeController:
         self.int_vy = 0.0
         self.guard = False
         self.surge_limited = False
+        self.law_weight = 1.0
 
     def surge(self, yaw: float, vx: float, vy: float, w: float, F, dF,
               surge_limit: float = math.inf) -> tuple[float, float]:
@@ -163,15 +168,31 @@ class SlidingModeController:
             return self._turn(yaw, vx, vy, w, F, speed, surge_limit)
         f, s1 = self.surge(yaw, vx, vy, w, F, dF, surge_limit)
         T, s2 = self.lateral(yaw, vx, vy, w, f, F, dF, ddF_of_f(f))
-        band = c.lateral_band_mps
-        if band > 0.0:
-            # near the singular set of the lateral law (b -> 0) and beyond it, steer the bow to
-            # the desired velocity instead, blended by the margin of b's numerator
-            vxd = F[0] * math.cos(yaw) + F[1] * math.sin(yaw)
-            weight = min(max((vxd - self.p.m11 / self.p.m22 * vx) / band, 0.0), 1.0)
-            if weight < 1.0:
-                T = weight * T + (1.0 - weight) * self._heading_moment(yaw, vx, vy, w, F)
+        weight = self._law_weight(yaw, vx, F, off)
+        self.law_weight = weight
+        if weight < 1.0:
+            T = weight * T + (1.0 - weight) * self._heading_moment(yaw, vx, vy, w, F)
         return ControlOutput(f, T, s1, s2, "smc")
+
+    def _law_weight(self, yaw, vx, F, off) -> float:
+        """Weight of the lateral sliding-mode law against the heading law (1: the law alone).
+
+        The law regulates sway, not heading: with the desired velocity well off the bow it makes
+        sway by yawing *away* from the desired velocity (m22 vy' = -m11 vx w ...), and near its
+        singular set b -> 0 (and beyond, braking) T flips sign with small errors. Seen on random
+        scenes both ran boats into what they were circling. So the law is used where it tracks
+        (within `heading_blend_start_rad` of the bow, with b's numerator above
+        `lateral_band_mps`), the heading law beyond `heading_blend_end_rad` or at b <= 0, and a
+        linear blend between."""
+        c = self.c
+        weight = 1.0
+        if c.lateral_band_mps > 0.0:
+            vxd = F[0] * math.cos(yaw) + F[1] * math.sin(yaw)
+            weight = min(max((vxd - self.p.m11 / self.p.m22 * vx) / c.lateral_band_mps, 0.0), 1.0)
+        lo, hi = c.heading_blend_start_rad, c.heading_blend_end_rad
+        if hi > lo and off > lo:
+            weight *= max(0.0, (hi - off) / (hi - lo))
+        return weight
 
     def _heading_moment(self, yaw, vx, vy, w, F) -> float:
         """T of a critically damped heading response of bandwidth w_n toward F (computed torque)."""
@@ -193,10 +214,13 @@ class SlidingModeController:
 
     def integrate(self, dt: float, yaw, vx, vy, F, saturated: bool):
         """Advance the surface integrals, frozen while saturated or in the guard (the surge
-        integral also while its reference was capped)."""
+        integral also while its reference was capped, the sway one in proportion to the
+        lateral law's weight)."""
         if saturated or self.guard or dt <= 0.0:
             return
         c, s = math.cos(yaw), math.sin(yaw)
         if not self.surge_limited:
             self.int_vx += dt * (vx - (F[0] * c + F[1] * s))
-        self.int_vy += dt * (vy - (-F[0] * s + F[1] * c))
+        # the sway integral only as far as the lateral law is in use (no wind-up under the
+        # heading law, which would saturate the moment when the law takes over again)
+        self.int_vy += self.law_weight * dt * (vy - (-F[0] * s + F[1] * c))

@@ -390,9 +390,9 @@ class Planner:
         cfg = self.config
         prev_field = self._field is not None
         if prev_field:
-            d_prev, r_prev, _ = self.derivatives(north, east, t, vel)
+            d_prev, r_prev, q_prev = self.derivatives(north, east, t, vel)
         else:
-            d_prev, r_prev = vel, (0.0, 0.0)
+            d_prev, r_prev, q_prev = vel, (0.0, 0.0), (0.0, 0.0)
         if self.plan is not None and self.plan.obstacle_id is not None:
             self._released_id = self.plan.obstacle_id
         if ob is None:
@@ -414,10 +414,14 @@ class Planner:
                 self._released_id = None
         self._blend = None
         # the new field's rate is taken along the motion under the same filter as the old one
-        d_new, r_new, _ = self.derivatives(north, east, t, vel)
+        d_new, r_new, q_new = self.derivatives(north, east, t, vel)
         t1 = t + cfg.transition_s
-        self._blend = (QuinticBlend(t, t1, d_prev[0] - d_new[0], r_prev[0] - r_new[0]),
-                       QuinticBlend(t, t1, d_prev[1] - d_new[1], r_prev[1] - r_new[1]))
+        if self.safe:        # Eq. 22 in full: value, rate and curvature carried over
+            self._blend = (QuinticBlend(t, t1, d_prev[0] - d_new[0], r_prev[0] - r_new[0], q_prev[0] - q_new[0]),
+                           QuinticBlend(t, t1, d_prev[1] - d_new[1], r_prev[1] - r_new[1], q_prev[1] - q_new[1]))
+        else:
+            self._blend = (QuinticBlend(t, t1, d_prev[0] - d_new[0], r_prev[0] - r_new[0]),
+                           QuinticBlend(t, t1, d_prev[1] - d_new[1], r_prev[1] - r_new[1]))
         self._last_switch_t = t
 
     def _swept(self, ob: EllipseObstacle) -> EllipseObstacle:

@@ -34,6 +34,12 @@ from typing import Iterable
 from .types import EllipseObstacle
 
 
+#: The bow speed limit: obstacles whose gradient makes an angle of more than 90 + asin(0.2),
+#: about 102 degrees, with the bow; astern at most a quarter of the cap.
+BOW_COSINE = 0.2
+BACK_OFF_FRACTION = 0.25
+
+
 class BarrierFilter:
     def __init__(self, rate: float, margin_m: float, speed_cap: float, lookahead_s: float = 0.0):
         self.rate = rate
@@ -109,7 +115,10 @@ class BarrierFilter:
         direction (dn, de) keeps every watched obstacle's constraint: u grad rho . d >=
         -gamma h + grad rho . (v_o + phi_dot x r). The controller caps its surge reference by
         it along the bow: a boat turning away from an obstacle must not drive into it meanwhile
-        (the desired velocity can be safe while the arc that reaches it is not)."""
+        (the desired velocity can be safe while the arc that reaches it is not). Only obstacles
+        the direction points into (by more than asin(BOW_COSINE)) limit it, and it asks for no
+        more than BACK_OFF_FRACTION of the cap astern: a bow nearly tangent to an obstacle that
+        closes in must turn, not reverse."""
         gamma = self.rate
         dt = t - self._t
         limit = math.inf
@@ -125,11 +134,12 @@ class BarrierFilter:
                 continue
             gu, gv = u / (ob.a * rho), v / (ob.b * rho)
             gn, ge = c * gu - s * gv, s * gu + c * gv
+            norm = math.hypot(gn, ge)
             g = gn * dn + ge * de
-            if g >= 0.0:
-                continue                                     # moving along d opens the distance
+            if g >= -BOW_COSINE * norm:
+                continue             # along d the distance opens, or barely closes: not the bow's job
             need = -gamma * (rho - 1.0) + gn * (ob.vn - ob.turn_rate * x2) + ge * (ob.ve + ob.turn_rate * x1)
-            limit = min(limit, need / g)
+            limit = min(limit, max(need / g, -BACK_OFF_FRACTION * self.speed_cap))
         return limit
 
 
