@@ -13,8 +13,9 @@ safe mode keeps the paper's equations as the core and adds, each against a failu
 random scenes (docs/planner.md, with the campaign figures):
 
 1. clearance: the ellipses are inflated beyond the hull margin by `clearance_hull_lengths`
-   times the hull length, what the controller cannot promise; the limit cycle lies there, not
-   on the obstacle;
+   times the hull length, what the controller cannot promise, and a moving one further by the
+   distance it covers while the vessel stops from its cap; the limit cycle lies there, not on
+   the obstacle;
 2. merging (Section 2.3): inflated ellipses that touch, or leave a gap of less than a hull
    length, are planned around as one enclosing ellipse, so a gap narrower than the vessel is
    closed (`merging.Merger`);
@@ -121,8 +122,9 @@ class Planner:
         self._merger = Merger(vessel.length_m) if self.safe and config.merge_touching else None
         brake = braking_rate(vessel.max_reverse_n, m.m11, m.d1, m.alpha1, cap)
         gamma = min(config.barrier_rate, brake)
+        self._lead_s = 1.0 / brake              # the time to stop from the cap
         self.barrier = BarrierFilter(gamma if config.barrier_rate > 0.0 else 0.0, config.barrier_margin_m, cap,
-                                     lookahead_s=1.0 / brake)
+                                     lookahead_s=self._lead_s)
         a_brake = gamma * cap if gamma > 0.0 else math.inf
         self.urgent_m = max(config.urgent_distance_m,
                             cap * cap / (2.0 * a_brake) + vessel.length_m if self.safe else 0.0)
@@ -267,7 +269,8 @@ class Planner:
         planning ellipse, the hull-inflated obstacles for the safety filter)."""
         cfg = self.config
         hull = [ob.inflated(cfg.inflation_m) for ob in obstacles]
-        inflated = [self._swept(ob.inflated(_clearance_for(ob, self.clearance_m, target))) for ob in hull]
+        inflated = [self._swept(ob.inflated(_clearance_for(ob, self.clearance_m + self._lead_s * math.hypot(ob.vn, ob.ve),
+                                                           target))) for ob in hull]
         if self._merger is not None:
             planning = self._merger.plan(inflated, north, east, target.north, target.east)
         else:

@@ -16,9 +16,9 @@ stop: gamma is at most the vessel's braking deceleration over its speed cap (a_b
 `braking_rate`). From inside (h < 0) the same constraint drives the vessel out at gamma |h|.
 
 The desired velocity is tracked with a lag (the vessel cannot shed its speed at once), so the
-same constraint is also enforced at a look-ahead point p + v tau, the vessel's position tau
-seconds ahead at its present velocity, with tau the time to stop from the cap at a_brake: the
-filter starts braking that much earlier when the vessel runs at an obstacle, and does nothing
+same constraint is also enforced at a look-ahead point p + v tau against the obstacles as they
+will be tau seconds later, with tau the time to stop from the cap at a_brake: the filter starts
+braking that much earlier when the vessel runs at an obstacle or one closes in, and does nothing
 when it runs past one (on a tangent the look-ahead point lies further out).
 
 Every obstacle whose distance could close within the time the filter needs is watched: the
@@ -70,7 +70,8 @@ class BarrierFilter:
             x1, x2 = north - e.north, east - e.east
             u, v = (c * x1 + s * x2) / e.a, (-s * x1 + c * x2) / e.b
             lower = e.b * max(math.sqrt(u * u + v * v) - 1.0, 0.0)
-            if lower < (self.speed_cap + math.hypot(e.vn, e.ve)) / self.rate + lead + self.margin_m:
+            closing = self.speed_cap + math.hypot(e.vn, e.ve)
+            if lower < closing / self.rate + lead + closing * self.lookahead_s + self.margin_m:
                 self._watched.append(e)
 
     @property
@@ -81,8 +82,8 @@ class BarrierFilter:
         """F corrected so that no watched obstacle's h falls faster than gamma h (see above),
         at the vessel and at its look-ahead point."""
         vn, ve = self._apply(north, east, t, vn, ve)
-        if self._lead != (0.0, 0.0):
-            vn, ve = self._apply(north + self._lead[0], east + self._lead[1], t, vn, ve)
+        if self.lookahead_s > 0.0:
+            vn, ve = self._apply(north + self._lead[0], east + self._lead[1], t + self.lookahead_s, vn, ve)
         return vn, ve
 
     def _apply(self, north: float, east: float, t: float, vn: float, ve: float) -> tuple[float, float]:
