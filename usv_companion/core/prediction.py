@@ -12,6 +12,8 @@ normalised frame a segment-versus-unit-disc test, the same quadratic as the stat
 (`geometry.unit_disc_entry`). A spinning obstacle sweeps more than its ellipse: over the horizon
 its minor axis is widened toward the major one by (a - b) min(1, |phi_dot| tau).
 
+With no horizon (`horizon_s: 0`) every obstacle is judged now, as in the paper.
+
 The entry is reported as the distance the vessel runs before it (V times the entry time), so
 static and moving obstacles compare on one scale, and with the relative direction w, from which
 the rotation sense is chosen (the shorter way around in the obstacle's own frame passes behind a
@@ -55,7 +57,7 @@ def blocking_entry(ob: EllipseObstacle, north: float, east: float, tn: float, te
     ut, vt = (c * y1 + s * y2) / a, (-s * y1 + c * y2) / b
     if ut * ut + vt * vt <= 1.0:
         return None                                 # the target is inside: it cannot be avoided
-    if speed <= 0.0 or not is_moving(ob):
+    if speed <= 0.0 or horizon_s <= 0.0 or not is_moving(ob):
         u0, v0 = (c * x1 + s * x2) / a, (-s * x1 + c * x2) / b
         entry = unit_disc_entry(u0, v0, ut, vt)
         if entry is None or not _points_in(u0, v0, ut - u0, vt - v0, entry):
