@@ -15,6 +15,7 @@ from pathlib import Path
 from .config import ConfigError, load_scenario
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT = 0, 1, 2
+KINDS = ("vessel", "scenario", "mission")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -42,6 +43,15 @@ def _parser() -> argparse.ArgumentParser:
                                                                 "ardupilot_passthrough", "guided_velocity"))
     dm.add_argument("--out", default="usv-demo", help="folder for tlog, decisions, truth and plot")
 
+    ck = sub.add_parser("check", help="validate vessel, scenario or mission files (exit 2 on the first error)")
+    ck.add_argument("files", nargs="+", help="YAML files")
+    ck.add_argument("--as", dest="kind", choices=KINDS, help="the kind of file (default: guessed from its keys)")
+
+    cd = sub.add_parser("config-doc", help="the configuration key reference (Markdown), from the schema")
+    mode = cd.add_mutually_exclusive_group()
+    mode.add_argument("--write", metavar="FILE", help="replace the generated part of FILE (docs/configuration.md)")
+    mode.add_argument("--check", metavar="FILE", help="exit 1 if FILE's generated part is out of date")
+
     pl = sub.add_parser("plot", help="draw a run from its decision log")
     pl.add_argument("log", help="the .jsonl decision log of a run")
     pl.add_argument("--truth", help="SITL truth JSON of the same run (true path)")
@@ -62,6 +72,10 @@ def main(argv=None) -> int:
             return _demo(args)
         if args.command == "plot":
             return _plot(args)
+        if args.command == "check":
+            return _check(args)
+        if args.command == "config-doc":
+            return _config_doc(args)
     except ConfigError as exc:
         print(f"usv-companion: bad input: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -151,6 +165,81 @@ def _demo(args) -> int:
     if code != 0 and res.get("sitl_stderr"):
         print(res["sitl_stderr"].strip()[-2000:], file=sys.stderr)
     return code
+
+
+def _kind_of(path: str) -> str:
+    from .config import read_yaml
+
+    data = read_yaml(path)
+    keys = set(data) if isinstance(data, dict) else set()
+    if "model" in keys or "thrusters" in keys:
+        return "vessel"
+    if keys & {"link", "inputs", "output", "safety", "logs", "origin", "autopilot_params"}:
+        return "mission"
+    if keys & {"start", "target", "obstacles", "simulation", "plant", "sitl"}:
+        return "scenario"
+    raise ConfigError(path, "", "cannot tell whether this is a vessel, scenario or mission file; give --as")
+
+
+def _check(args) -> int:
+    from .config import load_vessel
+    from .daemon.mission import load_mission
+
+    loaders = {"vessel": load_vessel, "scenario": load_scenario, "mission": load_mission}
+    for path in args.files:
+        kind = args.kind or _kind_of(path)
+        loaders[kind](path)
+        print(f"{path}: valid {kind}")
+    return EXIT_OK
+
+
+def reference_tables():
+    """The tables of docs/configuration.md's key reference, in order."""
+    from .config import pilot, scenario, simulator
+    from .config.reference import Table
+    from .daemon import mission
+
+    return [
+        Table("Vessel file", "vessel-file", pilot.VESSEL, "`config/vessels/*.yaml`."),
+        Table("Scenario file", "scenario-file", scenario.SCENARIO, "`config/scenarios/*.yaml`: "
+              "`usv-companion simulate` and `usv-sitl` read it."),
+        Table("Obstacle", "obstacle", scenario.OBSTACLE, "An item of a scenario's `obstacles` or a "
+              "mission's `inputs.chart`."),
+        Table("Target", "target", scenario.TARGET, "A scenario's `target` or a mission's "
+              "`inputs.target_motion`: it holds at its start for `hold_s`, then moves in one of three ways."),
+        Table("Planner", "planner", pilot.PLANNER, "`planner:` of a scenario or mission (paper Section 2)."),
+        Table("Controller", "controller", pilot.CONTROLLER, "`controller:` (paper Section 3, derivation in "
+              "`usv_companion/core/controller.py`)."),
+        Table("Estimator", "estimator", pilot.ESTIMATOR, "`estimator:` (the EKF, `usv_companion/core/estimator.py`)."),
+        Table("The sitl: section", "sitl-section", simulator.SITL, "A scenario's `sitl:`: the MAVLink "
+              "simulator's settings (docs/sitl.md). Every key is optional.", "sitl."),
+        Table("Mission file", "mission-file", mission.MISSION, "`config/missions/*.yaml`: `usv-companion run "
+              "--config` reads it (docs/daemon.md)."),
+    ]
+
+
+def _config_doc(args) -> int:
+    from .config.reference import current_block, render, replace_block
+
+    block = render(reference_tables())
+    target = args.write or args.check
+    if target is None:
+        sys.stdout.write(block)
+        return EXIT_OK
+    from .config.yamlio import read_text
+
+    text = read_text(Path(target))
+    if args.check:
+        if current_block(text) != block:
+            print(f"usv-companion: {target} is out of date: run usv-companion config-doc --write {target}",
+                  file=sys.stderr)
+            return EXIT_INTERNAL
+        return EXIT_OK
+    new = replace_block(text, block)
+    if new is None:
+        raise ConfigError(target, "", "has no generated part (the BEGIN/END markers of usv-companion config-doc)")
+    Path(target).write_text(new)
+    return EXIT_OK
 
 
 def _plot(args) -> int:

@@ -78,10 +78,10 @@ class Companion:
         self.tracks = ObstacleTracks(expire_after_s=mission.inputs.obstacle_expiry_s,
                                      merge_margin_m=mission.pilot.planner.inflation_m)
         self.camera = camera
-        if mission.origin is not None:
-            self._set_origin(mission.origin, "mission")
         self.counters: Counter = Counter()
         self.records: deque = deque()            # JSONL records for the runner to write
+        if mission.origin is not None:           # after `records`: it records the event
+            self._set_origin(mission.origin, "mission")
         self.last_status: Optional[Status] = None
         self.last_cmd: ThrustCommand = ThrustCommand.zero()
         self.failsafe: Optional[str] = None

@@ -1,6 +1,8 @@
 """The mission YAML of `usv-companion run`: link, inputs, output profile, safety, logs, and the
-Pilot's vessel/planner/controller/estimator sections (as in a scenario). Schema and examples:
-docs/daemon.md. Every key is validated like the rest of the configuration."""
+Pilot's vessel/planner/controller/estimator sections (as in a scenario). Each section's
+dataclass is followed by its schema (`Record`: type, default, unit, range, meaning of every
+key); to add a key, add the field and its entry. Examples: docs/daemon.md; key reference:
+docs/configuration.md."""
 
 from __future__ import annotations
 
@@ -8,10 +10,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional
 
-from ..config import (ConfigError, Section, obstacles_from, pilot_from, read_yaml,
-                      target_motion_from, vessel_ref)
+from ..config import ConfigError, Section, pilot_from, read_yaml
+from ..config.pilot import CONTROLLER, ESTIMATOR, PLANNER, VesselRef
+from ..config.ranges import FAR_M
+from ..config.schema import (FLOAT32_MAX, REQUIRED, After, Check, Choice, Differ, Flag, Int, Items, Names,
+                             Num, Pair, Raw, Record, Sub, Text, Values, fmt)
+from ..config.scenario import OBSTACLES, TARGET, warn_positions
+from ..config.errors import warn
 from ..core.pilot import PilotConfig
 from ..core.types import EllipseObstacle
+from ..mavlink.modes import RoverMode, mode_number
 from ..scenario import TargetMotion
 
 POSE_SOURCES = ("odometry", "local_position", "global_position", "camera")
@@ -34,10 +42,33 @@ class LinkConfig:
     reconnect_s: float = 2.0
 
 
+SYSTEM_ID = "[1, 255]"
+
+LINK = Record(LinkConfig, {
+    "connect": Text("pymavlink device: `udpin:`/`udp:`/`tcp:` HOST:PORT, or serial `DEV,BAUD`", nonempty=True),
+    "system_id": Int(SYSTEM_ID, "our system id (an onboard computer shares the vehicle's)"),
+    "component_id": Int(SYSTEM_ID, "our component id (191: MAV_COMP_ID_ONBOARD_COMPUTER)"),
+    "target_system": Int(SYSTEM_ID, "the autopilot's system id"),
+    "target_component": Int("[0, 255]", "the autopilot's component id (0: any)"),
+    "stream_rate_hz": Num("[0.1, 1000]", "Hz", "pose stream rate requested with SET_MESSAGE_INTERVAL"),
+    "signing_key_file": Text("MAVLink 2 signing key: 64 hex digits or a passphrase (sha256)", nullable=True,
+                             max_len=4096),
+    "signing_key_env": Text("environment variable holding the key instead", nonempty=True),
+    "allow_unsigned": Flag("with a key: accept unsigned messages too"),
+    "reconnect_s": Num("[0.1, 3600]", "s", "retry period after the link fails"),
+})
+
+
 @dataclass(frozen=True)
 class Origin:
     lat_deg: float
     lon_deg: float
+
+
+ORIGIN = Record(Origin, {
+    "lat_deg": Num("[-90, 90]", "deg", "latitude of the local NED origin"),
+    "lon_deg": Num("[-180, 180]", "deg", "longitude of the local NED origin"),
+})
 
 
 @dataclass(frozen=True)
@@ -55,6 +86,23 @@ class SkidProfile:
     read_parameters: bool = True         # fetch the values above from the autopilot on connect
 
 
+RC_CHANNEL = "[1, 16]"
+PWM = "[800, 2200]"
+
+SKID = Record(SkidProfile, {
+    "steering_channel": Int(RC_CHANNEL, "RCMAP_ROLL"),
+    "throttle_channel": Int(RC_CHANNEL, "RCMAP_THROTTLE"),
+    "rc_min": Int(PWM, "RCn_MIN of both input channels", unit="µs"),
+    "rc_trim": Int(PWM, "RCn_TRIM", unit="µs"),
+    "rc_max": Int(PWM, "RCn_MAX", unit="µs"),
+    "rc_dead_zone": Int("[0, 200]", "RCn_DZ", unit="µs"),
+    "thrust_asymmetry": Num("[1, 10]", "", "MOT_THST_ASYM"),
+    "thrust_expo": Num("[-1, 1]", "", "MOT_THST_EXPO"),
+    "throttle_min_pct": Num("[0, 20]", "%", "MOT_THR_MIN"),
+    "read_parameters": Flag("fetch the values above from the autopilot on connect"),
+}, checks=[Differ("steering_channel", "throttle_channel"), After("rc_trim", "rc_min"), After("rc_max", "rc_trim")])
+
+
 @dataclass(frozen=True)
 class PassthroughProfile:
     port_channel: int = 1
@@ -62,6 +110,15 @@ class PassthroughProfile:
     pwm_min: int = 1000
     pwm_trim: int = 1500
     pwm_max: int = 2000
+
+
+PASSTHROUGH = Record(PassthroughProfile, {
+    "port_channel": Int(RC_CHANNEL, "RC channel of the port propeller (its SERVOn_FUNCTION: RCINn)"),
+    "starboard_channel": Int(RC_CHANNEL, "RC channel of the starboard propeller"),
+    "pwm_min": Int(PWM, "full reverse", unit="µs"),
+    "pwm_trim": Int(PWM, "stop", unit="µs"),
+    "pwm_max": Int(PWM, "full forward", unit="µs"),
+}, checks=[Differ("port_channel", "starboard_channel"), After("pwm_trim", "pwm_min"), After("pwm_max", "pwm_trim")])
 
 
 @dataclass(frozen=True)
@@ -73,6 +130,15 @@ class OutputConfig:
     guided_autopilot: str = "ardupilot"  # or "px4" (OFFBOARD)
 
 
+OUTPUT = Record(OutputConfig, {
+    "profile": Choice(PROFILES, "how thrust reaches the propellers (docs/daemon.md)"),
+    "gcs_system_id": Int(SYSTEM_ID, "system id RC overrides are sent with (Rover's SYSID_MYGCS; read from the vehicle)"),
+    "skid": Sub(SKID, "Rover's skid-steer input path (`ardupilot_skid`)"),
+    "passthrough": Sub(PASSTHROUGH, "one RC channel per propeller (`ardupilot_passthrough`)"),
+    "guided_autopilot": Choice(("ardupilot", "px4"), "`guided_velocity`: GUIDED (ArduPilot) or OFFBOARD (PX4)"),
+})
+
+
 @dataclass(frozen=True)
 class SafetyConfig:
     pose_stale_s: float = 0.3            # vehicle time without a new pose: thrust to zero
@@ -82,6 +148,43 @@ class SafetyConfig:
     mode: Optional[str] = None           # Rover mode to set on start (e.g. MANUAL), or None
     catch_radius_m: float = 0.1
     max_thrust_fraction: float = 1.0     # scale on the propeller limits the Pilot may use
+
+
+class _RoverModeName(Text):
+    def check(self, raw, file, path, given):
+        name = super().check(raw, file, path, given)
+        try:
+            mode_number(name)
+        except KeyError:
+            raise ConfigError(file, path, f"unknown Rover mode {name!r}") from None
+        return name
+
+    def doc_range(self) -> str:
+        return "a Rover mode name (" + ", ".join(m.name for m in RoverMode) + ")"
+
+
+def _polygon(v: Values):
+    fence = v["geofence"]
+    if not fence:
+        return None
+    if len(fence) < 3:
+        return "geofence", "a polygon needs at least 3 vertices"
+    area = sum(n1 * e2 - n2 * e1 for (n1, e1), (n2, e2) in zip(fence, fence[1:] + fence[:1])) / 2.0
+    if abs(area) < 1e-6:
+        return "geofence", "the polygon encloses no area (its vertices are collinear or repeated)"
+    return None
+
+
+SAFETY = Record(SafetyConfig, {
+    "pose_stale_s": Num("[0.01, 60]", "s", "vehicle time without a new pose before thrust goes to zero"),
+    "watchdog_s": Num("[0.01, 60]", "s", "wall time without any message before thrust goes to zero"),
+    "geofence": Items(Pair(Num(FAR_M, "m"), Num(FAR_M, "m"), ("north_m", "east_m")),
+                      "polygon; outside it, thrust to zero", max_len=1000),
+    "arm": Flag("arm the vehicle on start (default: a person arms it)"),
+    "mode": _RoverModeName("Rover mode to set on start (e.g. MANUAL)", nullable=True, max_len=20),
+    "catch_radius_m": Num("[0.001, 1e4]", "m", "\"caught\" (then station keeping on the target)"),
+    "max_thrust_fraction": Num("(0, 1]", "", "scales the propeller limits the Pilot may use"),
+}, checks=[Check("{0}: at least 3 vertices enclosing an area", ("geofence",), _polygon)])
 
 
 @dataclass(frozen=True)
@@ -97,6 +200,43 @@ class InputConfig:
     camera: Optional[dict] = None                    # raw `camera:` section (docs/camera.md)
 
 
+def _sources(v: Values):
+    target = v["target"]
+    if target == "system" and v["target_system"] is None:
+        return "target_system", "is required when target is 'system'"
+    if target == "mission" and v["target_motion"] is None:
+        return "target_motion", "is required when target is 'mission'"
+    sources = v["obstacles"]
+    for i, src in enumerate(sources):
+        if src in sources[:i]:
+            return "obstacles", f"lists {src!r} twice"
+    if "camera" in (v["pose"], target, *sources) and v["camera"] is None:
+        return "camera", "is required when a source is 'camera'"
+    return None
+
+
+def _inputs(v: Values) -> "InputConfig":
+    fields = {k: v[k] for k in v if k in InputConfig.__dataclass_fields__}
+    if v["chart"] and "chart" not in v["obstacles"]:
+        fields["obstacles"] = tuple(v["obstacles"]) + ("chart",)
+    return InputConfig(**fields)
+
+
+INPUTS = Record(InputConfig, {
+    "pose": Choice(POSE_SOURCES, "`local_position` and `global_position` take ATTITUDE too"),
+    "target": Choice(TARGET_SOURCES, "`system`: `target_system`'s GLOBAL_POSITION_INT; `mission`: `target_motion`"),
+    "target_system": Int(SYSTEM_ID, "for target `system`", nullable=True),
+    "target_motion": Sub(TARGET, "for target `mission`: as a scenario's `target`", optional=True),
+    "obstacles": Items(Choice(OBSTACLE_SOURCES), "obstacle sources: any of "
+                       + ", ".join(f"`{s}`" for s in OBSTACLE_SOURCES), max_len=len(OBSTACLE_SOURCES)),
+    "chart": Items(OBSTACLES.item, "static obstacles, as a scenario's `obstacles`", max_len=1000, unique="id"),
+    "obstacle_expiry_s": Num("[0.01, 3600]", "s", "a track not reported for this long is dropped"),
+    "merge_touching": Flag("ellipses closer than twice the inflation become one enclosing ellipse (Sec. 2.3)"),
+    "camera": Raw("the camera tracker (docs/camera.md); checked when the daemon starts it"),
+}, checks=[Check("{0} `system` needs {1}, `mission` needs {2}; a `camera` source needs {3}",
+                 ("target", "target_system", "target_motion", "camera"), _sources)], make=_inputs)
+
+
 @dataclass(frozen=True)
 class LogConfig:
     directory: Optional[str] = None
@@ -104,6 +244,24 @@ class LogConfig:
     decisions: bool = True
     step_every: int = 1                  # write every n-th control step to the JSONL log
     named_values_hz: float = 5.0         # NAMED_VALUE_FLOAT telemetry rate (0: off)
+
+
+def _logs(v: Values) -> "LogConfig":
+    fields = {k: v[k] for k in v}
+    directory = fields["directory"]
+    if directory is not None and not Path(directory).is_absolute():
+        fields["directory"] = str((Path(v.sec.file).parent / directory).resolve())
+    return LogConfig(**fields)
+
+
+LOGS = Record(LogConfig, {
+    "directory": Text("where MISSION.tlog and MISSION.jsonl go (relative to this file)", nullable=True,
+                      max_len=4096),
+    "tlog": Flag("write the telemetry log"),
+    "decisions": Flag("write the JSONL decision log"),
+    "step_every": Int("[1, 10000]", "JSONL: every n-th control step"),
+    "named_values_hz": Num("[0, 100]", "Hz", "NAMED_VALUE_FLOAT telemetry rate (0: off)"),
+}, make=_logs)
 
 
 @dataclass(frozen=True)
@@ -120,152 +278,58 @@ class Mission:
     autopilot_params: tuple[tuple[str, float], ...] = ()
 
 
+def _param_name(name) -> bool:
+    return (isinstance(name, str) and 0 < len(name) <= 16 and name.replace("_", "").isalnum()
+            and name.isupper())
+
+
+MISSION = Record(None, {
+    "name": Text("free text", None, default_doc="the file name"),
+    "description": Text("free text", "", max_len=20000),
+    "vessel": VesselRef("a vessel file (relative to this file) or an inline vessel mapping", REQUIRED),
+    "link": Sub(LINK, "the MAVLink connection"),
+    "origin": Sub(ORIGIN, "local NED origin for global positions (FOLLOW_TARGET, AIS); default: "
+                  "the autopilot's HOME_POSITION", optional=True),
+    "inputs": Sub(INPUTS, "pose, target and obstacle sources"),
+    "output": Sub(OUTPUT, "the output profile"),
+    "safety": Sub(SAFETY, "failsafes"),
+    "logs": Sub(LOGS, "logs"),
+    "autopilot_params": Names(Num(f"[-{FLOAT32_MAX}, {FLOAT32_MAX}]", "", "PARAM_SET carries a float"), _param_name,
+                              "upper-case parameter names of at most 16 characters",
+                              "set on connect and confirmed (e.g. `MOT_SLEWRATE: 0`)", (), example="MOT_SLEWRATE"),
+    "planner": Sub(PLANNER, "as in a scenario"),
+    "controller": Sub(CONTROLLER, "as in a scenario"),
+    "estimator": Sub(ESTIMATOR, "as in a scenario"),
+})
+
+
 def load_mission(path) -> Mission:
     path = Path(path)
-    sec = Section(read_yaml(path), str(path))
-    name = sec.string("name", path.stem)
-    sec.string("description", "")
-    vessel = vessel_ref(sec, path)
+    file = str(path)
+    sec = Section(read_yaml(path), file)
+    sec.unknown(MISSION.allowed())
+    name = MISSION.value(sec, "name") or path.stem
+    MISSION.value(sec, "description")
+    vessel = MISSION.value(sec, "vessel")
     pilot = pilot_from(sec, vessel)
-    link = _link(sec.section("link"))
-    origin = None
-    if sec.has("origin"):
-        o = sec.section("origin")
-        origin = Origin(o.number("lat_deg", minimum=-90, maximum=90), o.number("lon_deg", minimum=-180, maximum=180))
-        o.done()
-    inputs = _inputs(sec.section("inputs"), path)
-    output = _output(sec.section("output"))
-    safety = _safety(sec.section("safety"))
-    logs = _logs(sec.section("logs"), path)
-    params = _params(sec.section("autopilot_params"))
-    sec.done()
-    return Mission(name, str(path), pilot, link, inputs, output, safety, logs, origin, params)
+    link = MISSION.value(sec, "link")
+    origin = MISSION.value(sec, "origin")
+    inputs = MISSION.value(sec, "inputs")
+    output = MISSION.value(sec, "output")
+    safety = MISSION.value(sec, "safety")
+    logs = MISSION.value(sec, "logs")
+    params = MISSION.value(sec, "autopilot_params")
+    _warn_unsafe(file, pilot, inputs)
+    return Mission(name, file, pilot, link, inputs, output, safety, logs, origin, params)
 
 
-def _int(sec: Section, key: str, default: int, lo: int, hi: int) -> int:
-    v = sec.integer(key, default)
-    if not lo <= v <= hi:
-        raise ConfigError(sec.file, sec._key(key), f"expected an integer in [{lo}, {hi}], got {v}")
-    return v
-
-
-def _link(s: Section) -> LinkConfig:
-    d = LinkConfig()
-    out = LinkConfig(
-        connect=s.string("connect", d.connect), system_id=_int(s, "system_id", d.system_id, 1, 255),
-        component_id=_int(s, "component_id", d.component_id, 1, 255),
-        target_system=_int(s, "target_system", d.target_system, 1, 255),
-        target_component=_int(s, "target_component", d.target_component, 0, 255),
-        stream_rate_hz=s.number("stream_rate_hz", d.stream_rate_hz, positive=True),
-        signing_key_file=s.string("signing_key_file", None) if s.has("signing_key_file") else None,
-        signing_key_env=s.string("signing_key_env", d.signing_key_env),
-        allow_unsigned=s.boolean("allow_unsigned", d.allow_unsigned),
-        reconnect_s=s.number("reconnect_s", d.reconnect_s, positive=True))
-    s.done()
-    return out
-
-
-def _inputs(s: Section, path: Path) -> InputConfig:
-    pose = s.string("pose", "odometry", choices=POSE_SOURCES)
-    target = s.string("target", "follow_target", choices=TARGET_SOURCES)
-    target_system = _int(s, "target_system", 0, 1, 255) if s.has("target_system") else None
-    if target == "system" and target_system is None:
-        raise ConfigError(s.file, s._key("target_system"), "is required when target is 'system'")
-    motion = None
-    if s.has("target_motion"):
-        motion = target_motion_from(s.section("target_motion"))
-    if target == "mission" and motion is None:
-        raise ConfigError(s.file, s._key("target_motion"), "is required when target is 'mission'")
-    sources = s.items("obstacles") if s.has("obstacles") else ["ellipse"]
-    for i, src in enumerate(sources):
-        if src not in OBSTACLE_SOURCES:
-            raise ConfigError(s.file, f"{s._key('obstacles')}[{i}]", f"expected one of {', '.join(OBSTACLE_SOURCES)}, got {src!r}")
-    chart = tuple(obstacles_from(Section({"obstacles": s.raw("chart", [])}, s.file, s.path))) if s.has("chart") else ()
-    if chart and "chart" not in sources:
-        sources = list(sources) + ["chart"]
-    camera = s.raw("camera", None)
-    if camera is not None and not isinstance(camera, dict):
-        raise ConfigError(s.file, s._key("camera"), "expected a mapping")
-    uses_camera = pose == "camera" or target == "camera" or "camera" in sources
-    if uses_camera and camera is None:
-        raise ConfigError(s.file, s._key("camera"), "is required when a source is 'camera'")
-    out = InputConfig(pose, target, target_system, motion, tuple(sources), chart,
-                      s.number("obstacle_expiry_s", 3.0, positive=True),
-                      s.boolean("merge_touching", True), camera)
-    s.done()
-    return out
-
-
-def _output(s: Section) -> OutputConfig:
-    profile = s.string("profile", "ardupilot_skid", choices=PROFILES)
-    gcs = _int(s, "gcs_system_id", 255, 1, 255)
-    k = s.section("skid")
-    dk = SkidProfile()
-    skid = SkidProfile(
-        _int(k, "steering_channel", dk.steering_channel, 1, 16), _int(k, "throttle_channel", dk.throttle_channel, 1, 16),
-        _int(k, "rc_min", dk.rc_min, 800, 2200), _int(k, "rc_trim", dk.rc_trim, 800, 2200),
-        _int(k, "rc_max", dk.rc_max, 800, 2200), _int(k, "rc_dead_zone", dk.rc_dead_zone, 0, 200),
-        k.number("thrust_asymmetry", dk.thrust_asymmetry, minimum=1.0, maximum=10.0),
-        k.number("thrust_expo", dk.thrust_expo, minimum=-1.0, maximum=1.0),
-        k.number("throttle_min_pct", dk.throttle_min_pct, minimum=0.0, maximum=20.0),
-        k.boolean("read_parameters", dk.read_parameters))
-    k.done()
-    if not skid.rc_min < skid.rc_trim < skid.rc_max:
-        raise ConfigError(s.file, k.path, "expected rc_min < rc_trim < rc_max")
-    p = s.section("passthrough")
-    dp = PassthroughProfile()
-    passthrough = PassthroughProfile(
-        _int(p, "port_channel", dp.port_channel, 1, 16), _int(p, "starboard_channel", dp.starboard_channel, 1, 16),
-        _int(p, "pwm_min", dp.pwm_min, 800, 2200), _int(p, "pwm_trim", dp.pwm_trim, 800, 2200),
-        _int(p, "pwm_max", dp.pwm_max, 800, 2200))
-    p.done()
-    if passthrough.port_channel == passthrough.starboard_channel:
-        raise ConfigError(s.file, p._key("starboard_channel"), "must differ from port_channel")
-    guided = s.string("guided_autopilot", "ardupilot", choices=("ardupilot", "px4"))
-    s.done()
-    return OutputConfig(profile, gcs, skid, passthrough, guided)
-
-
-def _safety(s: Section) -> SafetyConfig:
-    d = SafetyConfig()
-    fence = []
-    for i, pt in enumerate(s.items("geofence")):
-        if not (isinstance(pt, list) and len(pt) == 2 and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in pt)):
-            raise ConfigError(s.file, f"{s._key('geofence')}[{i}]", "expected [north_m, east_m]")
-        fence.append((float(pt[0]), float(pt[1])))
-    if fence and len(fence) < 3:
-        raise ConfigError(s.file, s._key("geofence"), "a polygon needs at least 3 vertices")
-    mode = s.string("mode") if s.has("mode") and s.data["mode"] is not None else None
-    s.raw("mode", None)
-    if mode is not None:
-        from ..mavlink.modes import mode_number
-        try:
-            mode_number(mode)
-        except KeyError:
-            raise ConfigError(s.file, s._key("mode"), f"unknown Rover mode {mode!r}") from None
-    out = SafetyConfig(s.number("pose_stale_s", d.pose_stale_s, positive=True),
-                       s.number("watchdog_s", d.watchdog_s, positive=True), tuple(fence),
-                       s.boolean("arm", d.arm), mode, s.number("catch_radius_m", d.catch_radius_m, positive=True),
-                       s.number("max_thrust_fraction", d.max_thrust_fraction, positive=True, maximum=1.0))
-    s.done()
-    return out
-
-
-def _logs(s: Section, path: Path) -> LogConfig:
-    directory = s.string("directory", None) if s.has("directory") else None
-    if directory is not None and not Path(directory).is_absolute():
-        directory = str((path.parent / directory).resolve())
-    out = LogConfig(directory, s.boolean("tlog", True), s.boolean("decisions", True),
-                    _int(s, "step_every", 1, 1, 10000), s.number("named_values_hz", 5.0, minimum=0.0))
-    s.done()
-    return out
-
-
-def _params(s: Section) -> tuple[tuple[str, float], ...]:
-    out = []
-    for name in list(s.data):
-        if not (isinstance(name, str) and 0 < len(name) <= 16 and name.replace("_", "").isalnum() and name.isupper()):
-            raise ConfigError(s.file, s._key(str(name)), "expected an upper-case parameter name of at most 16 characters")
-        out.append((name, s.number(name)))
-    s.done()
-    return tuple(out)
+def _warn_unsafe(file: str, pilot: PilotConfig, inputs: InputConfig) -> None:
+    half = pilot.vessel.length_m / 2.0
+    if pilot.planner.inflation_m < half:
+        warn(file, "planner.inflation_m",
+             f"{fmt(pilot.planner.inflation_m)} m is less than half the hull length ({fmt(half)} m): the "
+             "planner keeps the boat's centre, not its hull, off the obstacles; give hull_margin_m instead")
+    if inputs.target_motion is not None:
+        tm = inputs.target_motion
+        warn_positions(file, inputs.chart, "inputs.chart", pilot.planner.inflation_m,
+                       target=(tm.north, tm.east), target_key="inputs.target_motion")
