@@ -123,3 +123,31 @@ def test_every_numeric_key_rejects_values_outside_its_range(tmp_path, capsys, ke
     probes = key.outside() + [math.nan, math.inf, "x", True, 10 ** 400]
     failures = [r for ok, r in (_expect_exit_2(tmp_path, capsys, key, v, base) for v in probes) if not ok]
     assert failures == []
+
+
+def test_the_sitl_schema_stays_inside_the_simulators_parameter_ranges():
+    """The SITL starts its SIM_* parameters from the sitl: section; a value the schema accepts
+    but the parameter table refuses would stop usv-sitl with a traceback."""
+    import sitl.runner
+    from sitl.params import ParamTable
+
+    table = ParamTable()
+    cfg_paths = {"SIM_CUR_N": "current.north_mps", "SIM_CUR_E": "current.east_mps",
+                 "SIM_CUR_VAR": "current.variation_mps", "SIM_WIND_F": "wind.force_n",
+                 "SIM_WIND_DIR": "wind.from_rad", "SIM_WIND_GUST": "wind.gust_n",
+                 "SIM_WAVE_F": "waves.drift_force_n", "SIM_WAVE_DIR": "waves.toward_rad",
+                 "SIM_WAVE_VAR": "waves.variation_n", "SIM_POS_NOISE": "noise.position_m",
+                 "SIM_HDG_NOISE": "noise.heading_rad", "SIM_VEL_NOISE": "noise.velocity_mps",
+                 "SIM_RATE_NOISE": "noise.yaw_rate_rad_s", "SIM_PKT_LOSS": "faults.packet_loss",
+                 "SIM_LATENCY": "faults.latency_s", "SIM_JITTER": "faults.jitter_s"}
+    assert set(cfg_paths) == set(sitl.runner.SIM_PARAMS_FROM_CONFIG)
+    records = {"current": simulator.CURRENT, "wind": simulator.WIND, "waves": simulator.WAVES,
+               "noise": simulator.NOISE, "faults": simulator.FAULTS}
+    for name, path in cfg_paths.items():
+        section, key = path.split(".")
+        spec = records[section].keys[key]
+        lo, hi = spec.range.lo, spec.range.hi
+        if isinstance(spec, Angle) and name in ("SIM_RATE_NOISE",):
+            lo, hi = math.radians(lo), math.radians(hi)             # the parameter is in rad/s
+        param = table.get(name)
+        assert param.minimum <= lo and hi <= param.maximum, (name, (lo, hi), (param.minimum, param.maximum))

@@ -12,19 +12,47 @@ from ..core.pilot import PilotConfig
 from ..core.planner import PlannerConfig
 from ..core.vessel import ThrusterCurve, Vessel
 from .errors import ConfigError, shown, warn
-from .schema import (REQUIRED, Angle, Below, Differ, Flag, Items, Num, NotBoth, Pair, Record, Spec, Sub,
+from .schema import (REQUIRED, Angle, Below, Check, Differ, Flag, Items, Num, NotBoth, Pair, Record, Spec, Sub,
                      Text, Values, field_default)
 from .section import Section
 from .yamlio import read_yaml
 
 # --- vessel ---------------------------------------------------------------------------------
-_INERTIA = "(0, 1e6]"
-_DRAG = "(0, 1e6]"
+_MASS = "[0.01, 1e6]"
+_INERTIA = "[1e-4, 1e6]"
+_DRAG = "[1e-4, 1e6]"
 _EXPONENT = "[1, 3]"        # dspow needs alpha >= 1 (its derivative at 0); 3: beyond any hull
 
+#: (axis, inertia, drag, exponent) of Eq. 26
+AXES = (("surge", "m11", "d1", "alpha1"), ("sway", "m22", "d2", "alpha2"), ("yaw", "m33", "d3", "alpha3"))
+#: a vessel whose velocities settle faster than this cannot be followed by any control loop (and
+#: the estimator's and plant's fixed steps would diverge): almost always a unit mistake
+MIN_TIME_CONSTANT_S = 0.01
+
+
+def time_constants(model: ModelParams) -> dict[str, tuple[float, str]]:
+    """axis -> (time constant m / (alpha d) at 1 m/s (1 rad/s), the inertia's key)."""
+    return {axis: (getattr(model, m) / (getattr(model, a) * getattr(model, d)), m) for axis, m, d, a in AXES}
+
+
+def fastest(model: ModelParams) -> tuple[str, float]:
+    """(axis, time constant) of the fastest axis."""
+    axis, (tau, _) = min(time_constants(model).items(), key=lambda kv: kv[1][0])
+    return axis, tau
+
+
+def _time_constants(v: Values):
+    taus = time_constants(ModelParams(**{k: v[k] for k in ModelParams.__dataclass_fields__}))
+    for axis, (tau, key) in taus.items():
+        if tau < MIN_TIME_CONSTANT_S:
+            return key, (f"the {axis} time constant {key}/(alpha d) is {tau:.3g} s, below "
+                         f"{MIN_TIME_CONSTANT_S} s: no control loop can follow such a vessel (check the units)")
+    return None
+
+
 MODEL = Record(ModelParams, {
-    "m11": Num(_INERTIA, "kg", "surge inertia with added mass (Eq. 26, Table II)"),
-    "m22": Num(_INERTIA, "kg", "sway inertia with added mass"),
+    "m11": Num(_MASS, "kg", "surge inertia with added mass (Eq. 26, Table II)"),
+    "m22": Num(_MASS, "kg", "sway inertia with added mass"),
     "m33": Num(_INERTIA, "kg m²", "yaw inertia with added mass"),
     "d1": Num(_DRAG, "N (s/m)^α1", "surge drag coefficient"),
     "d2": Num(_DRAG, "N (s/m)^α2", "sway drag coefficient"),
@@ -32,7 +60,9 @@ MODEL = Record(ModelParams, {
     "alpha1": Num(_EXPONENT, "", "surge drag exponent"),
     "alpha2": Num(_EXPONENT, "", "sway drag exponent"),
     "alpha3": Num(_EXPONENT, "", "yaw drag exponent"),
-}, checks=[Differ("m11", "m22", "Eq. 26 needs m22 != m11")])
+}, checks=[Differ("m11", "m22", "Eq. 26 needs m22 != m11"),
+           Check(f"time constants {{0}}/(α1 d1), {{1}}/(α2 d2), {{2}}/(α3 d3) ≥ {MIN_TIME_CONSTANT_S} s",
+                 ("m11", "m22", "m33"), _time_constants)])
 
 HULL = Record(None, {
     "length_m": Num("[0.05, 500]", "m", "hull rectangle: `hull_margin_m` and hull collision checks",

@@ -11,7 +11,8 @@ from ..core.geometry import level
 from ..core.types import EllipseObstacle
 from ..scenario import PlantTruth, Scenario, SimulationSettings, TargetMotion
 from .errors import ConfigError, warn
-from .pilot import CONTROLLER, ESTIMATOR, PLANNER, VesselRef, pilot_from
+from .pilot import (AXES, CONTROLLER, ESTIMATOR, MIN_TIME_CONSTANT_S, PLANNER, VesselRef, fastest,
+                    pilot_from, time_constants)
 from .ranges import DURATION_S, FAR_M, HEADING_DEG, SPEED_MPS
 from .schema import (REQUIRED, Angle, Below, Check, Choice, Int, Items, Num, Record, Sub, Text, Values,
                      field_default, fmt)
@@ -161,6 +162,7 @@ def load_scenario(path) -> Scenario:
     raw_sitl = sec.data.get("sitl", {})
     if not isinstance(raw_sitl, dict):
         raise ConfigError(file, "sitl", f"expected a mapping, got {type(raw_sitl).__name__}")
+    _check_steps(file, sec, vessel.model, sim, truth)
     sitl_settings(raw_sitl, file, sim, truth)
     name = SCENARIO.value(sec, "name") or path.stem
     description = SCENARIO.value(sec, "description")
@@ -170,6 +172,29 @@ def load_scenario(path) -> Scenario:
                     start_east=start["east_m"], start_yaw=start["yaw_rad"], target=target,
                     obstacles=tuple(obstacles), simulation=sim, truth=truth, description=description,
                     sitl=raw_sitl)
+
+
+def _check_steps(file: str, sec: Section, model, sim: SimulationSettings, truth: PlantTruth) -> None:
+    """The simulated vessel must be a valid vessel too, and both fixed steps short enough for it:
+    the plant's RK4 step against its own time constants, the Pilot's period against the model's."""
+    scaled = model.scaled(**truth.scale)
+    for axis, m, d, a in AXES:
+        alpha = getattr(scaled, a)
+        if not 1.0 <= alpha <= 3.0:
+            raise ConfigError(file, f"plant.scale.{a}", f"makes the simulated {a} {fmt(alpha)}, outside [1, 3]")
+    for axis, (tau, key) in time_constants(scaled).items():
+        if tau < MIN_TIME_CONSTANT_S:
+            given = next((k for k in (key, f"d{key[-1]}", f"alpha{key[-1]}") if k in truth.scale), key)
+            raise ConfigError(file, f"plant.scale.{given}", f"makes the simulated {axis} time constant {tau:.3g} s, "
+                                                            f"below {MIN_TIME_CONSTANT_S} s")
+    axis, tau = fastest(scaled)
+    if sim.dt_s > tau:
+        raise ConfigError(file, "simulation.dt_s", f"must not exceed the simulated vessel's {axis} time constant "
+                                                   f"({tau:.3g} s), or the plant's fixed step is unstable")
+    axis, tau = fastest(model)
+    if sim.control_period_s > tau:
+        raise ConfigError(file, "simulation.control_period_s", f"must not exceed the vessel's {axis} time constant "
+                                                               f"({tau:.3g} s): the Pilot's estimator steps over it")
 
 
 def warn_positions(file: str, obstacles, obstacles_key: str, inflation_m: float, *, target=None,

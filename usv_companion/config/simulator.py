@@ -135,9 +135,9 @@ class Wind:
 
 
 WIND = Record(Wind, {
-    "force_n": Num("[0, 1e6]", "N", "mean force on the hull"),
+    "force_n": Num("[0, 100]", "N", "mean force on the hull (SIM_WIND_F)"),
     "from_rad": Angle(HEADING_DEG, "direction the wind comes from, clockwise from north"),
-    "gust_n": Num("[0, 1e6]", "N", "std of the gust force (Gauss-Markov)"),
+    "gust_n": Num("[0, 100]", "N", "std of the gust force, Gauss-Markov (SIM_WIND_GUST)"),
     "gust_time_constant_s": Num("[0.01, 1e5]", "s", "its time constant"),
     "yaw_arm_m": Num("[-100, 100]", "m", "centre of pressure ahead (+) of the centre: a yaw moment"),
 })
@@ -154,9 +154,9 @@ class Waves:
 
 
 WAVES = Record(Waves, {
-    "drift_force_n": Num("[0, 1e6]", "N", "mean second-order drift force"),
+    "drift_force_n": Num("[0, 100]", "N", "mean second-order drift force (SIM_WAVE_F)"),
     "toward_rad": Angle(HEADING_DEG, "direction the waves travel, clockwise from north"),
-    "variation_n": Num("[0, 1e6]", "N", "amplitude of the irregular part"),
+    "variation_n": Num("[0, 100]", "N", "amplitude of the irregular part (SIM_WAVE_VAR)"),
     "period_min_s": Num("[0.1, 3600]", "s", "shortest component period"),
     "period_max_s": Num("[0.1, 3600]", "s", "longest component period"),
     "components": Int("[1, 64]", "cosines in the irregular part"),

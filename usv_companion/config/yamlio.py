@@ -110,8 +110,9 @@ def read_yaml(path) -> Any:
 
 
 def parse_yaml(text: str, file: str) -> Any:
-    loader = _Loader(text)
+    loader = None
     try:
+        loader = _Loader(text)              # its reader already refuses control characters
         node = loader.get_single_node()
         if node is None:
             return None
@@ -130,7 +131,8 @@ def parse_yaml(text: str, file: str) -> Any:
     except (ValueError, OverflowError, TypeError) as exc:     # a constructor refusing a scalar
         raise ConfigError(file, "", f"is not valid YAML: {exc}") from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
 
 
 def _check_tree(root, file: str) -> None:

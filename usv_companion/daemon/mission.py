@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Optional
 
 from ..config import ConfigError, Section, pilot_from, read_yaml
-from ..config.pilot import CONTROLLER, ESTIMATOR, PLANNER, VesselRef
+from ..config.pilot import CONTROLLER, ESTIMATOR, PLANNER, VesselRef, fastest
 from ..config.ranges import FAR_M
 from ..config.schema import (FLOAT32_MAX, REQUIRED, After, Check, Choice, Differ, Flag, Int, Items, Names,
                              Num, Pair, Raw, Record, Sub, Text, Values, fmt)
@@ -319,6 +319,11 @@ def load_mission(path) -> Mission:
     safety = MISSION.value(sec, "safety")
     logs = MISSION.value(sec, "logs")
     params = MISSION.value(sec, "autopilot_params")
+    axis, tau = fastest(vessel.model)
+    if 1.0 / link.stream_rate_hz > tau:
+        raise ConfigError(file, "link.stream_rate_hz", f"must be at least {1.0 / tau:.3g} Hz: the vessel's {axis} "
+                                                       f"time constant is {tau:.3g} s and the Pilot's estimator "
+                                                       "integrates it from one pose to the next")
     _warn_unsafe(file, pilot, inputs)
     return Mission(name, file, pilot, link, inputs, output, safety, logs, origin, params)
 
