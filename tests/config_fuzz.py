@@ -148,9 +148,10 @@ def mutate_doc(doc: dict, rng: random.Random) -> tuple[dict, str]:
         if numeric:
             container, key, path = rng.choice(numeric)
             where = ".".join(str(p) for p in path)
-            container[key] = rng.choice([0, -container[key], container[key] * 1e6, container[key] * 1e-6,
-                                         1e308, -1e308, math.nan, math.inf, 10 ** 400, 2 ** 64, -1,
-                                         container[key] + 1e-9, 1e-300])
+            x = container[key]
+            xf = float(x) if abs(x) < 1e300 else 1e300
+            container[key] = rng.choice([0, -x, xf * 1e6, xf * 1e-6, 1e308, -1e308, math.nan, math.inf,
+                                         10 ** 400, 2 ** 64, -1, xf + 1e-9, 1e-300])
     elif op == "rename" and isinstance(container, dict):
         container[str(key) + rng.choice(["_", "s", "x", "_deg", "_rad"])] = container.pop(key)
     elif op == "add":

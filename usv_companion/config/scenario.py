@@ -58,7 +58,8 @@ def _target(v: Values) -> TargetMotion:
     if v["course_rad"] is not None:
         vn, ve = speed * math.cos(v["course_rad"]), speed * math.sin(v["course_rad"])
     waypoints = tuple((w["north_m"], w["east_m"]) for w in v["waypoints"])
-    return TargetMotion(v["north_m"], v["east_m"], v["hold_s"], vn, ve, waypoints, speed)
+    return TargetMotion(north=v["north_m"], east=v["east_m"], hold_s=v["hold_s"], vn=vn, ve=ve,
+                        waypoints=waypoints, speed_mps=speed)
 
 
 TARGET = Record(None, {
@@ -75,8 +76,9 @@ TARGET = Record(None, {
 
 def _obstacle(v: Values) -> EllipseObstacle:
     vel = v["velocity"]
-    return EllipseObstacle(v["id"], v["north_m"], v["east_m"], v["semi_major_m"], v["semi_minor_m"],
-                           v["orientation_rad"], vel["north_mps"], vel["east_mps"], v["turn_rate_rad_s"])
+    return EllipseObstacle(id=v["id"], north=v["north_m"], east=v["east_m"], a=v["semi_major_m"],
+                           b=v["semi_minor_m"], orientation=v["orientation_rad"], vn=vel["north_mps"],
+                           ve=vel["east_mps"], turn_rate=v["turn_rate_rad_s"])
 
 
 OBSTACLE = Record(None, {
@@ -86,9 +88,11 @@ OBSTACLE = Record(None, {
     "east_m": Num(FAR_M, "m", "centre", REQUIRED),
     "semi_major_m": Num("[0.01, 1e4]", "m", "a (Eq. 9)", REQUIRED),
     "semi_minor_m": Num("[0.01, 1e4]", "m", "b", REQUIRED),
-    "orientation_rad": Angle(HEADING_DEG, "of the semi-major axis, from north toward east", 0.0),
+    "orientation_rad": Angle(HEADING_DEG, "of the semi-major axis, from north toward east",
+                             EllipseObstacle._field_defaults["orientation"]),
     "velocity": Sub(VELOCITY, "of the centre"),
-    "turn_rate_rad_s": Angle("[-90, 90]", "rate of change of the orientation", 0.0),
+    "turn_rate_rad_s": Angle("[-90, 90]", "rate of change of the orientation",
+                             EllipseObstacle._field_defaults["turn_rate"]),
 }, checks=[Below("semi_minor_m", "semi_major_m", strict=False)], make=_obstacle)
 
 OBSTACLES = Items(OBSTACLE, "the ellipses (Table I)", (), max_len=1000, unique="id")

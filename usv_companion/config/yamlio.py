@@ -35,8 +35,8 @@ _FLOAT_12 = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?
 
 
 class _TooDeep(Exception):
-    def __init__(self, mark):
-        self.mark = mark
+    def __init__(self, mark, path: str):
+        self.mark, self.path = mark, path
 
 
 class _Loader(yaml.SafeLoader):
@@ -44,16 +44,23 @@ class _Loader(yaml.SafeLoader):
 
     def __init__(self, stream):
         super().__init__(stream)
-        self._depth = 0
+        self._path: list = []           # where the composer is: mapping keys and list indices
 
     def compose_node(self, parent, index):
-        self._depth += 1
+        self._path.append(index.value if isinstance(index, ScalarNode) else index)
         try:
-            if self._depth > MAX_DEPTH:
-                raise _TooDeep(self.peek_event().start_mark)
+            if len(self._path) > MAX_DEPTH:
+                raise _TooDeep(self.peek_event().start_mark, _path_text(self._path))
             return super().compose_node(parent, index)
         finally:
-            self._depth -= 1
+            self._path.pop()
+
+
+def _path_text(parts: list, shown: int = 6) -> str:
+    out = ""
+    for p in [p for p in parts if p is not None][:shown]:
+        out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else str(p))
+    return out + "..."
 
 
 _Loader.yaml_implicit_resolvers = {
@@ -121,8 +128,8 @@ def parse_yaml(text: str, file: str) -> Any:
     except ConfigError:
         raise
     except _TooDeep as exc:
-        raise ConfigError(file, "", f"nests lists and mappings deeper than {MAX_DEPTH} levels"
-                                    f" (line {exc.mark.line + 1})") from None
+        raise ConfigError(file, exc.path, f"nests lists and mappings deeper than {MAX_DEPTH} levels"
+                                          f" (line {exc.mark.line + 1})") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""

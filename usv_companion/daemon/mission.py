@@ -325,7 +325,8 @@ def load_mission(path) -> Mission:
                                                        f"time constant is {tau:.3g} s and the Pilot's estimator "
                                                        "integrates it from one pose to the next")
     _warn_unsafe(file, pilot, inputs)
-    return Mission(name, file, pilot, link, inputs, output, safety, logs, origin, params)
+    return Mission(name=name, source=file, pilot=pilot, link=link, inputs=inputs, output=output, safety=safety,
+                   logs=logs, origin=origin, autopilot_params=params)
 
 
 def _warn_unsafe(file: str, pilot: PilotConfig, inputs: InputConfig) -> None:
