@@ -7,8 +7,9 @@ bytes re-encoded, flipped or truncated; the path made a directory, a FIFO or a m
 and loads the result as the program would. The outcome must be one of:
 
 - a valid load, after which the consumers run briefly without an exception: the Pilot, the
-  offline simulation (1 s), the SITL (its streams built and packed with pymavlink, a few
-  periods), the daemon's Companion (messages in, messages out, packed);
+  offline simulation (1 s), the SITL (its settings with the camera's, its streams built and
+  packed with pymavlink, a few periods), the daemon's camera settings and Companion (messages
+  in, messages out, packed);
 - a ConfigError naming the file, and a key path unless the problem is the file itself
   (encoding, syntax, size, nesting).
 
@@ -383,6 +384,11 @@ def _simulate_and_sitl(sc) -> None:
 def _companion(mission) -> None:
     from usv_companion.daemon.companion import Companion
     from usv_companion.mavlink import dialect as d
+    if mission.inputs.camera is not None:          # as `usv-companion check` and `run` read it
+        from usv_companion.config import Section
+        from usv_companion.vision import camera_config_from
+        camera_config_from(Section(mission.inputs.camera, mission.source, "inputs.camera"),
+                           Path(mission.source).parent)
     comp = Companion(mission)
     tx = d.MAVLink(None, srcSystem=mission.link.target_system, srcComponent=mission.link.target_component or 1)
     rx = d.MAVLink(None)

@@ -249,3 +249,24 @@ def test_shipped_files_give_no_warning(caplog):
         for p in sorted(MISSIONS.glob("*.yaml")):
             load_mission(p)
     assert [r.getMessage() for r in caplog.records] == []
+
+
+def test_control_characters_are_a_one_line_error(tmp_path):
+    p = tmp_path / "ctl.yaml"
+    p.write_bytes(BASE.encode() + b"description: a\x00b\n")
+    with pytest.raises(ConfigError) as exc:
+        load_scenario(p)
+    assert "control character #x00 on line" in exc.value.expected and "\n" not in str(exc.value)
+
+
+def test_check_command_validates_every_kind(tmp_path, capsys):
+    shipped = sorted(str(p) for d in (SCENARIOS, VESSELS, MISSIONS) for p in d.glob("*.yaml"))
+    assert cli.main(["check", *shipped]) == 0
+    assert capsys.readouterr().out.count(": valid ") == len(shipped)
+    bad = write(tmp_path, MISSION + "link: {stream_rate_hz: 0.5}\n", "m.yaml")
+    assert cli.main(["check", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert f"{bad}: link.stream_rate_hz: must be at least" in err
+    unknown = write(tmp_path, "name: what am I\n", "u.yaml")
+    assert cli.main(["check", str(unknown)]) == 2
+    assert "give --as" in capsys.readouterr().err

@@ -43,7 +43,8 @@ def _parser() -> argparse.ArgumentParser:
                                                                 "ardupilot_passthrough", "guided_velocity"))
     dm.add_argument("--out", default="usv-demo", help="folder for tlog, decisions, truth and plot")
 
-    ck = sub.add_parser("check", help="validate vessel, scenario or mission files (exit 2 on the first error)")
+    ck = sub.add_parser("check", help="validate vessel, scenario or mission files (exit 2 on the first error); "
+                                      "a scenario's sitl.camera is checked by usv-sitl")
     ck.add_argument("files", nargs="+", help="YAML files")
     ck.add_argument("--as", dest="kind", choices=KINDS, help="the kind of file (default: guessed from its keys)")
 
@@ -188,7 +189,12 @@ def _check(args) -> int:
     loaders = {"vessel": load_vessel, "scenario": load_scenario, "mission": load_mission}
     for path in args.files:
         kind = args.kind or _kind_of(path)
-        loaders[kind](path)
+        loaded = loaders[kind](path)
+        if kind == "mission" and loaded.inputs.camera is not None:
+            from .config import Section
+            from .vision import camera_config_from      # OpenCV: only for a camera mission
+
+            camera_config_from(Section(loaded.inputs.camera, str(path), "inputs.camera"), Path(path).parent)
         print(f"{path}: valid {kind}")
     return EXIT_OK
 

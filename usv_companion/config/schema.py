@@ -179,7 +179,7 @@ class Num(Spec):
         super().__init__(meaning, default, **kw)
         self.range, self.unit, self.special = Range.parse(range), unit, special or {}
 
-    def _unit(self, given: str = "") -> str:
+    def _unit(self) -> str:
         return f" ({self.unit})" if self.unit else ""
 
     def _expect(self, rng: Range, unit: str, finite: bool = False) -> str:
@@ -193,7 +193,7 @@ class Num(Spec):
     def check(self, raw, file, path, given):
         if isinstance(raw, str) and raw in self.special:
             return self.special[raw]
-        return self._number(raw, file, path, self.range, self._unit(given), 1.0)
+        return self._number(raw, file, path, self.range, self._unit(), 1.0)
 
     def _number(self, raw, file, path, rng: Range, unit: str, scale: float) -> float:
         x = as_finite(raw)

@@ -130,6 +130,10 @@ def parse_yaml(text: str, file: str) -> Any:
     except _TooDeep as exc:
         raise ConfigError(file, exc.path, f"nests lists and mappings deeper than {MAX_DEPTH} levels"
                                           f" (line {exc.mark.line + 1})") from None
+    except yaml.reader.ReaderError as exc:
+        line = text[:exc.position].count("\n") + 1
+        char = exc.character if isinstance(exc.character, int) else ord(exc.character)
+        raise ConfigError(file, "", f"is not valid YAML: control character #x{char:02x} on line {line}") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
