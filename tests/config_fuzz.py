@@ -285,13 +285,14 @@ def make_cases(n: int, seed: int, folder: Path) -> list[Case]:
             case.path = target
             cases.append(case)
             continue
+        text_mutation = rng.random() < 0.3
         for _ in range(rng.choice([1, 1, 2, 3])):
-            doc, what = mutate_doc(doc, rng) if rng.random() < 0.7 else (doc, "")
-            if what:
+            if rng.random() < 0.7 or not (text_mutation or case.mutations):
+                doc, what = mutate_doc(doc, rng)
                 case.mutations.append(what)
         text = _deep_text(yaml.safe_dump(doc, sort_keys=False, allow_unicode=True, width=100))
         data = text.encode("utf-8")
-        if rng.random() < 0.3:
+        if text_mutation:
             data, what = mutate_text(text, rng)
             case.mutations.append(f"text:{what}")
             case.text_level = True

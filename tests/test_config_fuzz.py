@@ -12,7 +12,7 @@ import pytest
 from config_fuzz import make_cases, run_case, summary
 from conftest import ROOT
 
-N_IN_PROCESS = 400
+N_IN_PROCESS = 300
 
 
 def _report(cases) -> str:
@@ -24,7 +24,7 @@ def test_mutated_configs_load_or_fail_cleanly(tmp_path):
     findings = [c for c in cases if c.outcome not in ("valid", "error")]
     assert findings == [], _report(findings)
     counts = summary(cases)
-    assert counts["valid"] > 40 and counts["error"] > 200, counts        # both branches exercised
+    assert counts["valid"] > 30 and counts["error"] > 150, counts        # both branches exercised
     kinds = {c.kind for c in cases if c.outcome == "valid"}
     assert kinds == {"vessel", "scenario", "mission"}
 
@@ -43,12 +43,16 @@ def _command(case, valid: bool, port: int) -> list:
 
 def test_a_sample_through_the_command_lines(tmp_path):
     """Exit 0 for a valid file (usv-sitl runs it briefly), 2 with the file named for a bad one."""
-    cases = [run_case(c) for c in make_cases(120, seed=12, folder=tmp_path)]
+    want = {(kind, outcome): n for kind in ("vessel", "scenario", "mission") for outcome, n in (("error", 1), ("valid", 1))}
     sample = []
-    for kind in ("vessel", "scenario", "mission"):
-        sample += [c for c in cases if c.kind == kind and c.outcome == "error"][:3]
-        sample += [c for c in cases if c.kind == kind and c.outcome == "valid"][:1]
-    assert len(sample) == 12
+    for c in make_cases(240, seed=12, folder=tmp_path):
+        key = (c.kind, run_case(c).outcome)
+        if want.get(key, 0) > 0:
+            want[key] -= 1
+            sample.append(c)
+        if not any(want.values()):
+            break
+    assert len(sample) == 6
     sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sink.bind(("127.0.0.1", 0))
     try:

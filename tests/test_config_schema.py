@@ -53,7 +53,7 @@ def test_the_records_that_reshape_their_dataclass_cover_it():
     vessel = {"name": "name", "model": "model", "separation_m": "propeller_separation_m",
               "length_m": "hull", "beam_m": "hull", "thrusters": "thrusters",
               "thruster_time_constant_s": "thrusters", "max_surge_force_n": "limits",
-              "max_yaw_moment_nm": "limits"}
+              "max_yaw_moment_nm": "limits", "min_turn_speed_mps": "min_turn_speed_mps"}
     assert {f.name for f in dataclasses.fields(Vessel)} == set(vessel)
     assert set(vessel.values()) == set(pilot.VESSEL.keys)
     sitl = {f.name for f in dataclasses.fields(simulator.SitlConfig)}

@@ -53,10 +53,17 @@ def _parser() -> argparse.ArgumentParser:
     mode.add_argument("--write", metavar="FILE", help="replace the generated part of FILE (docs/configuration.md)")
     mode.add_argument("--check", metavar="FILE", help="exit 1 if FILE's generated part is out of date")
 
+    from .campaign.cli import add_parser as add_campaign
+    add_campaign(sub)
+
     pl = sub.add_parser("plot", help="draw a run from its decision log")
     pl.add_argument("log", help="the .jsonl decision log of a run")
     pl.add_argument("--truth", help="SITL truth JSON of the same run (true path)")
     pl.add_argument("-o", "--output", help="PNG path (default: beside the log)")
+
+    lg = sub.add_parser("logdump", add_help=False,
+                        help="pymavlink's mavlogdump with the project dialect (USV_* messages decoded)")
+    lg.add_argument("mavlogdump_args", nargs=argparse.REMAINDER, help="LOG and mavlogdump's options")
     return p
 
 
@@ -77,6 +84,12 @@ def main(argv=None) -> int:
             return _check(args)
         if args.command == "config-doc":
             return _config_doc(args)
+        if args.command == "logdump":
+            from .mavlink.logdump import main as logdump
+            return logdump(args.mavlogdump_args)
+        if args.command == "campaign":
+            from .campaign.cli import main as campaign_main
+            return campaign_main(args)
     except ConfigError as exc:
         print(f"usv-companion: bad input: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -113,7 +113,8 @@ def _vessel(v: Values) -> Vessel:
     return Vessel(name=v["name"], model=v["model"], separation_m=v["propeller_separation_m"],
                   length_m=hull["length_m"], beam_m=hull["beam_m"], thrusters=curve,
                   thruster_time_constant_s=th["time_constant_s"],
-                  max_surge_force_n=limits["max_surge_force_n"], max_yaw_moment_nm=limits["max_yaw_moment_nm"])
+                  max_surge_force_n=limits["max_surge_force_n"], max_yaw_moment_nm=limits["max_yaw_moment_nm"],
+                  min_turn_speed_mps=v["min_turn_speed_mps"])
 
 
 VESSEL = Record(None, {
@@ -123,6 +124,8 @@ VESSEL = Record(None, {
     "hull": Sub(HULL, "hull rectangle"),
     "thrusters": Sub(THRUSTERS, "propellers", required=True),
     "limits": Sub(LIMITS, "optional wrench limits"),
+    "min_turn_speed_mps": Num("[0, 20]", "m/s", "a boat that cannot pivot (it yaws only moving ahead) "
+                              "turns at least this fast", field_default(Vessel, "min_turn_speed_mps")),
 }, make=_vessel)
 
 
@@ -159,7 +162,8 @@ def vessel_ref(sec: Section, path: Path) -> Vessel:
 PLANNER = Record(PlannerConfig, {
     "target_gain": Num("(0, 10]", "1/s", "k̄ of the target trajectory (Eq. 4)"),
     "cycle_gain": Num("(0, 10]", "1/s", "k̄ of the limit cycles (Eq. 17)"),
-    "cycle_rate": Num("(0, 10]", "rad/s", "Ω̄, magnitude; the sign is chosen at each switch"),
+    "cycle_rate": Num("(0, 10]", "rad/s", "Ω̄, magnitude; the sign is chosen at each switch (paper mode, "
+                      "or `cycle_speed_fraction` 0)"),
     "transition_s": Num("[0.01, 60]", "s", "ramp (Eqs. 5-6, 12-13) and blend (Eqs. 20-22) period"),
     "speed_cap_mps": Num("[0.01, 20]", "m/s", "desired speed cap, direction kept"),
     "inflation_m": Num("[0, 100]", "m", "added to both semi-axes of every ellipse (0 = the paper)"),
@@ -171,8 +175,14 @@ PLANNER = Record(PlannerConfig, {
     "urgent_distance_m": Num("[0, 1000]", "m", "a blocking entry nearer than this ignores the dwell"),
     "barrier_rate": Num("[0, 100]", "1/s", "safety filter on the other ellipses; 0 = the paper literally"),
     "barrier_margin_m": Num("[0, 10]", "m", "the filter keeps this far outside the (inflated) ellipses"),
-    "barrier_range_m": Num("[0, 1000]", "m", "ellipses within this distance are filtered "
+    "barrier_range_m": Num("[0, 1000]", "m", "paper mode: ellipses within this distance are filtered "
                            "(at least 1.5 `speed_cap_mps` / `barrier_rate`)"),
+    "paper_mode": Flag("the paper's method as it states it (default: the safe mode, docs/planner.md)"),
+    "clearance_hull_lengths": Num("[0, 10]", "hull lengths", "safe mode: limit cycles this far beyond the inflation"),
+    "cycle_speed_fraction": Num("[0, 1]", "", "safe mode: tangential speed on a cycle / `speed_cap_mps` "
+                                "(0: `cycle_rate`)"),
+    "horizon_s": Num("[0, 600]", "s", "safe mode: how far ahead moving obstacles are predicted"),
+    "merge_touching": Flag("safe mode: touching inflated ellipses are planned around as one"),
 }, checks=[NotBoth("inflation_m", "hull_margin_m")])
 
 CONTROLLER = Record(ControllerConfig, {
@@ -187,8 +197,7 @@ CONTROLLER = Record(ControllerConfig, {
     "guard_enter_rad": Angle("(0, 180]", "turn-around guard: engages when the desired velocity is this far off the bow"),
     "guard_exit_rad": Angle("[0, 180)", "turn-around guard: releases when within this"),
     "guard_min_speed_mps": Num("[0, 20]", "m/s", "below this desired speed the guard stays off"),
-    "guard_kp": Num("[0, 1000]", "N m/rad", "guard heading law, per rad of heading error"),
-    "guard_kd": Num("[0, 1000]", "N m s/rad", "guard heading law, per rad/s of yaw rate"),
+    "guard_bandwidth_rad_s": Num("[0.01, 100]", "rad/s", "ω_n of the guard's critically damped heading response"),
 }, checks=[Below("guard_exit_rad", "guard_enter_rad")])
 
 ESTIMATOR = Record(EstimatorConfig, {

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import NamedTuple
 
 from ..core.geometry import level
 from ..core.types import EllipseObstacle
@@ -74,11 +75,18 @@ TARGET = Record(None, {
                  _one_motion)], make=_target)
 
 
-def _obstacle(v: Values) -> EllipseObstacle:
+class ObstacleItem(NamedTuple):
+    """An item of an obstacles list: the ellipse and the rate its velocity turns (rad/s)."""
+
+    obstacle: EllipseObstacle
+    course_rate: float
+
+
+def _obstacle(v: Values) -> ObstacleItem:
     vel = v["velocity"]
-    return EllipseObstacle(id=v["id"], north=v["north_m"], east=v["east_m"], a=v["semi_major_m"],
+    return ObstacleItem(EllipseObstacle(id=v["id"], north=v["north_m"], east=v["east_m"], a=v["semi_major_m"],
                            b=v["semi_minor_m"], orientation=v["orientation_rad"], vn=vel["north_mps"],
-                           ve=vel["east_mps"], turn_rate=v["turn_rate_rad_s"])
+                           ve=vel["east_mps"], turn_rate=v["turn_rate_rad_s"]), v["course_rate_rad_s"])
 
 
 OBSTACLE = Record(None, {
@@ -93,6 +101,8 @@ OBSTACLE = Record(None, {
     "velocity": Sub(VELOCITY, "of the centre"),
     "turn_rate_rad_s": Angle("[-90, 90]", "rate of change of the orientation",
                              EllipseObstacle._field_defaults["turn_rate"]),
+    "course_rate_rad_s": Angle("[-90, 90]", "scenarios only: the velocity turns at this rate (a vessel "
+                               "on a circle), clockwise on a north-up map", 0.0),
 }, checks=[Below("semi_minor_m", "semi_major_m", strict=False)], make=_obstacle)
 
 OBSTACLES = Items(OBSTACLE, "the ellipses (Table I)", (), max_len=1000, unique="id")
@@ -159,7 +169,9 @@ def load_scenario(path) -> Scenario:
     vessel = SCENARIO.value(sec, "vessel")
     start = SCENARIO.value(sec, "start")
     target = SCENARIO.value(sec, "target")
-    obstacles = SCENARIO.value(sec, "obstacles")
+    items = SCENARIO.value(sec, "obstacles")
+    obstacles = tuple(item.obstacle for item in items)
+    course_rates = tuple(item.course_rate for item in items)
     pilot = pilot_from(sec, vessel)
     sim = SCENARIO.value(sec, "simulation")
     truth = SCENARIO.value(sec, "plant")
@@ -174,8 +186,8 @@ def load_scenario(path) -> Scenario:
                    target=(target.north, target.east), start=(start["north_m"], start["east_m"]))
     return Scenario(name=name, source=file, pilot=pilot, start_north=start["north_m"],
                     start_east=start["east_m"], start_yaw=start["yaw_rad"], target=target,
-                    obstacles=tuple(obstacles), simulation=sim, truth=truth, description=description,
-                    sitl=raw_sitl)
+                    obstacles=obstacles, simulation=sim, truth=truth, description=description,
+                    sitl=raw_sitl, course_rates=course_rates if any(course_rates) else ())
 
 
 def _check_steps(file: str, sec: Section, model, sim: SimulationSettings, truth: PlantTruth) -> None:

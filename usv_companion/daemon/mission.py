@@ -217,6 +217,11 @@ def _sources(v: Values):
 
 def _inputs(v: Values) -> "InputConfig":
     fields = {k: v[k] for k in v if k in InputConfig.__dataclass_fields__}
+    for i, item in enumerate(v["chart"]):
+        if item.course_rate != 0.0:
+            raise ConfigError(v.sec.file, f"{v.path('chart')}[{i}].course_rate_deg_s",
+                              "is not supported here (scenarios only)")
+    fields["chart"] = tuple(item.obstacle for item in v["chart"])
     if v["chart"] and "chart" not in v["obstacles"]:
         fields["obstacles"] = tuple(v["obstacles"]) + ("chart",)
     return InputConfig(**fields)
