@@ -33,7 +33,7 @@ import traceback
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Optional
+from typing import Optional
 
 import yaml
 
@@ -373,7 +373,7 @@ def _simulate_and_sitl(sc) -> None:
     runner = Runner(sc, cfg, sc.simulation.seed, [], lockstep=True)
     mav = d.MAVLink(None, srcSystem=1, srcComponent=1)
     try:
-        for step in range(3):
+        for _ in range(3):
             for mid in telemetry.STREAMS:
                 for m in runner.build(mid):
                     m.pack(mav)

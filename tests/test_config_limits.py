@@ -3,7 +3,6 @@ traceback, an exit 1, a hang or a silent acceptance before the schema; each must
 `FILE: key.path: what was expected` error with exit 2, or a warning naming the key."""
 
 import logging
-import math
 import os
 import subprocess
 import sys

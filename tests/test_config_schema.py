@@ -12,11 +12,10 @@ import yaml
 from config_cases import NumericKey, document, numeric_keys, set_path, top_records
 from conftest import ROOT
 from usv_companion import cli
-from usv_companion.config import pilot, scenario, simulator
+from usv_companion.config import pilot, simulator
 from usv_companion.config.reference import current_block, render
 from usv_companion.config.schema import REQUIRED, Angle, Int, Items, Num, Record, Sub
 from usv_companion.core.vessel import Vessel
-from usv_companion.daemon import mission
 
 
 def all_records():

@@ -194,7 +194,7 @@ def _check_steps(file: str, sec: Section, model, sim: SimulationSettings, truth:
     """The simulated vessel must be a valid vessel too, and both fixed steps short enough for it:
     the plant's RK4 step against its own time constants, the Pilot's period against the model's."""
     scaled = model.scaled(**truth.scale)
-    for axis, m, d, a in AXES:
+    for _, _, _, a in AXES:
         alpha = getattr(scaled, a)
         if not 1.0 <= alpha <= 3.0:
             raise ConfigError(file, f"plant.scale.{a}", f"makes the simulated {a} {fmt(alpha)}, outside [1, 3]")

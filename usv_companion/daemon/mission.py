@@ -169,7 +169,7 @@ def _polygon(v: Values):
         return None
     if len(fence) < 3:
         return "geofence", "a polygon needs at least 3 vertices"
-    area = sum(n1 * e2 - n2 * e1 for (n1, e1), (n2, e2) in zip(fence, fence[1:] + fence[:1])) / 2.0
+    area = sum(n1 * e2 - n2 * e1 for (n1, e1), (n2, e2) in zip(fence, fence[1:] + fence[:1], strict=True)) / 2.0
     if abs(area) < 1e-6:
         return "geofence", "the polygon encloses no area (its vertices are collinear or repeated)"
     return None
