@@ -64,6 +64,9 @@ def _parser() -> argparse.ArgumentParser:
     lg = sub.add_parser("logdump", add_help=False,
                         help="pymavlink's mavlogdump with the project dialect (USV_* messages decoded)")
     lg.add_argument("mavlogdump_args", nargs=argparse.REMAINDER, help="LOG and mavlogdump's options")
+
+    from .identify.cli import add_parsers as add_identify
+    add_identify(sub)
     return p
 
 
@@ -87,6 +90,9 @@ def main(argv=None) -> int:
         if args.command == "logdump":
             from .mavlink.logdump import main as logdump
             return logdump(args.mavlogdump_args)
+        if args.command == "identify":
+            from .identify.cli import run as identify
+            return identify(args)
         if args.command == "campaign":
             from .campaign.cli import main as campaign_main
             return campaign_main(args)

@@ -197,7 +197,10 @@ CONTROLLER = Record(ControllerConfig, {
     "guard_enter_rad": Angle("(0, 180]", "turn-around guard: engages when the desired velocity is this far off the bow"),
     "guard_exit_rad": Angle("[0, 180)", "turn-around guard: releases when within this"),
     "guard_min_speed_mps": Num("[0, 20]", "m/s", "below this desired speed the guard stays off"),
-    "guard_bandwidth_rad_s": Num("[0.01, 100]", "rad/s", "ω_n of the guard's critically damped heading response"),
+    "guard_bandwidth_rad_s": Num("[0.01, 100]", "rad/s", "ω_n of the guard's (and the fallback's) critically "
+                                 "damped heading response"),
+    "lateral_band_mps": Num("[0, 10]", "m/s", "near the lateral law's singular set (v_xd - (m11/m22) vx within "
+                            "this) T blends into the heading law; 0: the sliding-mode law everywhere"),
 }, checks=[Below("guard_exit_rad", "guard_enter_rad")])
 
 ESTIMATOR = Record(EstimatorConfig, {

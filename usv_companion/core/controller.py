@@ -16,7 +16,7 @@ Surge (Eqs. 28-31), S1 = vx~ + lam1 int vx~; with m11 vx' = f + m22 vy w - d1 g1
     k_x = delta (|m11 (v_xd' - lam1 vx~)| + |m22 vy w| + d1 |vx|^a1) + (1 + delta) m11 eta1
 so that S1 S1' <= -eta1 |S1| under a relative parameter error delta.
 
-Lateral (Eqs. 32-35), the second-order surface (NOTES.md item 2)
+Lateral (Eqs. 32-35), the second-order surface (docs/paper-notes.md, 2.2)
     S2 = vy~' + 2 lam2 vy~ + lam2^2 int vy~,   vy~' = vy' - v_yd'
 with vy' from the model (it carries no input: the vessel is underactuated). Its derivative
     S2' = vy'' - v_yd'' + 2 lam2 vy~' + lam2^2 vy~
@@ -30,7 +30,11 @@ Writing S2' = A + b T,
 with vx' evaluated from the model at the surge force f just computed. Then
     T = (-A - K sat(S2/phi2)) / b,   K = (1 + delta) (eta2 + delta |A|_model)
 where |A|_model sums the magnitudes of A's model terms. b is regularised to |b| >= b_min
-(sign kept): it vanishes where v_xd = (m11/m22) vx.
+(sign kept): it vanishes where v_xd = (m11/m22) vx. Near that set, and beyond it (a vessel
+faster than its desired surge speed, braking), T from the law flips sign with small errors and
+the bow is driven away from the desired velocity: on random scenes that ran boats into the
+obstacle they circled. So T is blended, by the margin m = v_xd - (m11/m22) vx over
+`lateral_band_mps`, into the heading moment below (weight clip(m / band, 0, 1) on the law).
 
 Practical guards (docs/paper-notes.md): when the desired velocity is more than `guard_enter_rad`
 off the bow the sliding surfaces would be met driving astern, so a heading law turns the boat
@@ -70,7 +74,8 @@ class ControllerConfig:
     guard_enter_rad: float = math.radians(100.0)
     guard_exit_rad: float = math.radians(45.0)
     guard_min_speed_mps: float = 0.05
-    guard_bandwidth_rad_s: float = 1.5    # w_n of the guard's heading response
+    guard_bandwidth_rad_s: float = 1.5    # w_n of the guard's (and the fallback's) heading response
+    lateral_band_mps: float = 0.1         # fallback band on v_xd - (m11/m22) v_x; 0: the SMC everywhere
 
 
 @dataclass
@@ -94,14 +99,19 @@ class SlidingModeController:
         self.int_vx = 0.0
         self.int_vy = 0.0
         self.guard = False
+        self.surge_limited = False
 
-    def surge(self, yaw: float, vx: float, vy: float, w: float, F, dF) -> tuple[float, float]:
-        """(f, S1) of Eqs. 28-31."""
+    def surge(self, yaw: float, vx: float, vy: float, w: float, F, dF,
+              surge_limit: float = math.inf) -> tuple[float, float]:
+        """(f, S1) of Eqs. 28-31; v_xd capped at `surge_limit` (held constant while capped)."""
         p, c = self.p, self.c
         ex, ey = (math.cos(yaw), math.sin(yaw)), (-math.sin(yaw), math.cos(yaw))
         vxd = F[0] * ex[0] + F[1] * ex[1]
         vyd = F[0] * ey[0] + F[1] * ey[1]
         dvxd = w * vyd + dF[0] * ex[0] + dF[1] * ex[1]
+        self.surge_limited = vxd > surge_limit
+        if self.surge_limited:
+            vxd, dvxd = surge_limit, 0.0
         evx = vx - vxd
         s1 = evx + c.lambda1 * self.int_vx
         nominal = p.m11 * (dvxd - c.lambda1 * evx)
@@ -137,8 +147,9 @@ class SlidingModeController:
         K = (1.0 + c.uncertainty) * (c.eta2 + c.uncertainty * A_model)
         return (-A - K * sat(s2 / c.boundary2)) / b, s2
 
-    def compute(self, yaw, vx, vy, w, F, dF, ddF_of_f) -> ControlOutput:
-        """One control step. `ddF_of_f(f)` returns F'' for the body acceleration f implies."""
+    def compute(self, yaw, vx, vy, w, F, dF, ddF_of_f, surge_limit: float = math.inf) -> ControlOutput:
+        """One control step. `ddF_of_f(f)` returns F'' for the body acceleration f implies;
+        `surge_limit` caps the surge reference (the safety filter's speed along the bow)."""
         c = self.c
         speed = math.hypot(F[0], F[1])
         off = abs(wrap_angle(math.atan2(F[1], F[0]) - yaw)) if speed > 0 else 0.0
@@ -149,27 +160,43 @@ class SlidingModeController:
         elif not self.guard and off > c.guard_enter_rad:
             self.guard = True
         if self.guard:
-            return self._turn(yaw, vx, vy, w, F, speed)
-        f, s1 = self.surge(yaw, vx, vy, w, F, dF)
+            return self._turn(yaw, vx, vy, w, F, speed, surge_limit)
+        f, s1 = self.surge(yaw, vx, vy, w, F, dF, surge_limit)
         T, s2 = self.lateral(yaw, vx, vy, w, f, F, dF, ddF_of_f(f))
+        band = c.lateral_band_mps
+        if band > 0.0:
+            # near the singular set of the lateral law (b -> 0) and beyond it, steer the bow to
+            # the desired velocity instead, blended by the margin of b's numerator
+            vxd = F[0] * math.cos(yaw) + F[1] * math.sin(yaw)
+            weight = min(max((vxd - self.p.m11 / self.p.m22 * vx) / band, 0.0), 1.0)
+            if weight < 1.0:
+                T = weight * T + (1.0 - weight) * self._heading_moment(yaw, vx, vy, w, F)
         return ControlOutput(f, T, s1, s2, "smc")
 
-    def _turn(self, yaw, vx, vy, w, F, speed) -> ControlOutput:
+    def _heading_moment(self, yaw, vx, vy, w, F) -> float:
+        """T of a critically damped heading response of bandwidth w_n toward F (computed torque)."""
+        p = self.p
+        err = wrap_angle(math.atan2(F[1], F[0]) - yaw)
+        wn = self.c.guard_bandwidth_rad_s
+        return p.m33 * (wn * wn * err - 2.0 * wn * w) + (p.m22 - p.m11) * vx * vy + p.d3 * spow(w, p.alpha3)
+
+    def _turn(self, yaw, vx, vy, w, F, speed, surge_limit: float = math.inf) -> ControlOutput:
         """The guard: turn toward F with the vessel's own inertia, moving along it meanwhile."""
         p, c = self.p, self.c
-        err = wrap_angle(math.atan2(F[1], F[0]) - yaw)
-        wn = c.guard_bandwidth_rad_s
-        T = p.m33 * (wn * wn * err - 2.0 * wn * w) + (p.m22 - p.m11) * vx * vy + p.d3 * spow(w, p.alpha3)
+        T = self._heading_moment(yaw, vx, vy, w, F)
         v_ref = max(F[0] * math.cos(yaw) + F[1] * math.sin(yaw), -0.5 * speed)
         if self.min_turn_speed > 0.0:
             v_ref = max(v_ref, self.min_turn_speed)
+        v_ref = min(v_ref, surge_limit)
         f = p.m11 * c.lambda1 * (v_ref - vx) - p.m22 * vy * w + p.d1 * spow(vx, p.alpha1)
         return ControlOutput(f, T, 0.0, 0.0, "guard")
 
     def integrate(self, dt: float, yaw, vx, vy, F, saturated: bool):
-        """Advance the surface integrals, frozen while saturated or in the guard."""
+        """Advance the surface integrals, frozen while saturated or in the guard (the surge
+        integral also while its reference was capped)."""
         if saturated or self.guard or dt <= 0.0:
             return
         c, s = math.cos(yaw), math.sin(yaw)
-        self.int_vx += dt * (vx - (F[0] * c + F[1] * s))
+        if not self.surge_limited:
+            self.int_vx += dt * (vx - (F[0] * c + F[1] * s))
         self.int_vy += dt * (vy - (-F[0] * s + F[1] * c))

@@ -20,6 +20,8 @@ from ..config.errors import warn
 from ..core.pilot import PilotConfig
 from ..core.types import EllipseObstacle
 from ..mavlink.modes import RoverMode, mode_number
+from ..identify.excitation import ExcitationConfig
+from ..identify.mission_file import excitation_from
 from ..scenario import TargetMotion
 
 POSE_SOURCES = ("odometry", "local_position", "global_position", "camera")
@@ -281,6 +283,7 @@ class Mission:
     logs: LogConfig
     origin: Optional[Origin] = None
     autopilot_params: tuple[tuple[str, float], ...] = ()
+    excitation: Optional[ExcitationConfig] = None    # fly identification manoeuvres (docs/identify.md)
 
 
 def _param_name(name) -> bool:
@@ -305,6 +308,8 @@ MISSION = Record(None, {
     "planner": Sub(PLANNER, "as in a scenario"),
     "controller": Sub(CONTROLLER, "as in a scenario"),
     "estimator": Sub(ESTIMATOR, "as in a scenario"),
+    "excitation": Raw("identification manoeuvres flown open-loop inside `safety.geofence` (docs/identify.md); "
+                      "checked by `usv_companion.identify.mission_file`", None),
 })
 
 
@@ -329,9 +334,12 @@ def load_mission(path) -> Mission:
         raise ConfigError(file, "link.stream_rate_hz", f"must be at least {1.0 / tau:.3g} Hz: the vessel's {axis} "
                                                        f"time constant is {tau:.3g} s and the Pilot's estimator "
                                                        "integrates it from one pose to the next")
+    excitation = None
+    if sec.has("excitation"):                  # identification manoeuvres: usv_companion.identify reads them
+        excitation = excitation_from(sec.section("excitation"), safety.geofence, output.profile)
     _warn_unsafe(file, pilot, inputs)
     return Mission(name=name, source=file, pilot=pilot, link=link, inputs=inputs, output=output, safety=safety,
-                   logs=logs, origin=origin, autopilot_params=params)
+                   logs=logs, origin=origin, autopilot_params=params, excitation=excitation)
 
 
 def _warn_unsafe(file: str, pilot: PilotConfig, inputs: InputConfig) -> None:
