@@ -150,3 +150,8 @@ def test_the_sitl_schema_stays_inside_the_simulators_parameter_ranges():
             lo, hi = math.radians(lo), math.radians(hi)             # the parameter is in rad/s
         param = table.get(name)
         assert param.minimum <= lo and hi <= param.maximum, (name, (lo, hi), (param.minimum, param.maximum))
+
+
+def test_the_documented_rover_version_default_is_the_simulators():
+    from sitl.version import DEFAULT
+    assert str(DEFAULT).startswith(simulator.SITL.keys["rover_version"].default_doc)

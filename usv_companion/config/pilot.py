@@ -201,7 +201,12 @@ CONTROLLER = Record(ControllerConfig, {
                                  "damped heading response"),
     "lateral_band_mps": Num("[0, 10]", "m/s", "near the lateral law's singular set (v_xd - (m11/m22) vx within "
                             "this) T blends into the heading law; 0: the sliding-mode law everywhere"),
-}, checks=[Below("guard_exit_rad", "guard_enter_rad")])
+    "heading_blend_start_rad": Angle("[0, 180]", "desired velocity this far off the bow: T starts to blend "
+                                     "from the lateral law into the heading law"),
+    "heading_blend_end_rad": Angle("[0, 180]", "... and is the heading law's alone from here (equal to the "
+                                   "start: no blend)"),
+}, checks=[Below("guard_exit_rad", "guard_enter_rad"),
+           Below("heading_blend_start_rad", "heading_blend_end_rad", strict=False)])
 
 ESTIMATOR = Record(EstimatorConfig, {
     "position_sigma_m": Num("[1e-5, 100]", "m", "position noise the filter assumes"),

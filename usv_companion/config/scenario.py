@@ -112,14 +112,29 @@ _SCALABLE = ("m11", "m22", "m33", "d1", "d2", "d3", "alpha1", "alpha2", "alpha3"
 SCALE = Record(None, {k: Num("(0, 10]", "", f"factor on the model's {k}", None, default_doc="1")
                       for k in _SCALABLE})
 
+SPEED_DEPENDENT_YAW = Record(None, {
+    "reference_speed_mps": Num("(0, 20]", "m/s", "the propellers' yaw moment is scaled by forward speed / this",
+                               REQUIRED),
+})
+
+
+def _plant(v: Values) -> PlantTruth:
+    sdy = v["speed_dependent_yaw"]
+    return PlantTruth(scale={k: x for k, x in v["scale"].items() if x is not None},
+                      thruster_time_constant_s=v["thruster_time_constant_s"],
+                      current_n=v["current"]["north_mps"], current_e=v["current"]["east_mps"],
+                      yaw_reference_speed_mps=(sdy["reference_speed_mps"] if sdy is not None
+                                               else field_default(PlantTruth, "yaw_reference_speed_mps")))
+
+
 PLANT = Record(None, {
     "scale": Sub(SCALE, "the simulated vessel's coefficients = the model's times these"),
     "thruster_time_constant_s": Num("[0, 60]", "s", "the simulated propellers' first-order lag",
                                     field_default(PlantTruth, "thruster_time_constant_s")),
     "current": Sub(VELOCITY, "water current"),
-}, make=lambda v: PlantTruth(scale={k: x for k, x in v["scale"].items() if x is not None},
-                             thruster_time_constant_s=v["thruster_time_constant_s"],
-                             current_n=v["current"]["north_mps"], current_e=v["current"]["east_mps"]))
+    "speed_dependent_yaw": Sub(SPEED_DEPENDENT_YAW, "no yaw moment at rest, reversed astern, as ArduPilot's "
+                               "motorboat SITL model (default: off)", optional=True),
+}, make=_plant)
 
 
 def _whole_steps(v: Values):

@@ -11,13 +11,14 @@ current, the simulation's pose noise) come from there. Schema: docs/configuratio
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from typing import Optional
 
 from ..scenario import PlantTruth, SimulationSettings
-from .errors import ConfigError
+from .errors import ConfigError, shown
 from .ranges import DURATION_S, HEADING_DEG, RATE_HZ
-from .schema import (FLOAT32_MAX, After, Angle, Below, Choice, Flag, Int, Items, Names, Num, Raw, Record,
+from .schema import (FLOAT32_MAX, After, Angle, Below, Choice, Flag, Int, Items, Names, Num, Raw, Record, Spec,
                      Sub, field_default, fmt)
 from .section import Section
 
@@ -240,6 +241,26 @@ FAULTS = Record(Faults, {
 })
 
 
+class RoverVersionText(Spec):
+    """A Rover version: "4.8", "4.6.2", "4.8.0-dev" (a YAML number such as 4.6 too), 4.0 or later.
+    `sitl.version.RoverVersion` turns it into what the simulator models."""
+
+    kind = "version"
+    _RX = re.compile(r"^(\d+)\.(\d+)(?:\.(\d+))?(?:-(dev|alpha|beta|rc))?$")
+
+    def check(self, raw, file, path, given):
+        text = str(raw).strip() if isinstance(raw, (str, int, float)) and not isinstance(raw, bool) else None
+        m = self._RX.match(text) if text is not None and len(text) < 40 else None
+        if m is None:
+            raise ConfigError(file, path, f"expected a Rover version such as \"4.8\" or \"4.6.2\", got {shown(raw)}")
+        if (int(m.group(1)), int(m.group(2))) < (4, 0):
+            raise ConfigError(file, path, f"Rover versions before 4.0 are not modelled, got {shown(raw)}")
+        return text
+
+    def doc_range(self) -> str:
+        return "`4.x`, `4.x.y`, optionally `-dev`, `-alpha`, `-beta`, `-rc`"
+
+
 def _param_name(name) -> bool:
     return isinstance(name, str) and 0 < len(name) <= 16
 
@@ -263,6 +284,7 @@ class SitlConfig:
     params: dict = field(default_factory=dict)        # initial vehicle parameter values
     truth_decimation_s: float = 0.1
     camera: Optional[object] = None                   # sitl.camera.CameraSettings, for --camera
+    rover_version: Optional[object] = None            # sitl.version.RoverVersion (set by sitl.config)
 
     @property
     def pose_hz(self) -> float:
@@ -299,6 +321,8 @@ SITL = Record(None, {
                     "parameter names of 1 to 16 characters", "initial vehicle parameters (checked "
                     "against the simulator's table by usv-sitl)", (), example="MOT_SLEWRATE"),
     "camera": Raw("overhead camera for `--camera` (docs/sitl.md); checked by usv-sitl", None),
+    "rover_version": RoverVersionText("the ArduPilot Rover the SITL behaves as: parameter names, arming "
+                                      "checks, AUTOPILOT_VERSION (sitl/version.py)", None, default_doc="4.8"),
 })
 
 
@@ -319,4 +343,5 @@ def sitl_settings(raw: dict, file: str, simulation: SimulationSettings, truth: P
                       follow_target=sensors["follow_target"], ais=sensors["ais"],
                       obstacle_distance=sensors["obstacle_distance"], current=dist["current"],
                       wind=dist["wind"], waves=dist["waves"], noise=v["noise"], faults=v["faults"],
-                      params=dict(v["params"]), truth_decimation_s=v["truth_decimation_s"])
+                      params=dict(v["params"]), truth_decimation_s=v["truth_decimation_s"],
+                      rover_version=v["rover_version"])
