@@ -113,7 +113,8 @@ SCALE = Record(None, {k: Num("(0, 10]", "", f"factor on the model's {k}", None, 
                       for k in _SCALABLE})
 
 SPEED_DEPENDENT_YAW = Record(None, {
-    "reference_speed_mps": Num("(0, 20]", "m/s", "the propellers' yaw moment is scaled by forward speed / this",
+    "reference_speed_mps": Num("[0.1, 20]", "m/s", "the propellers' yaw moment is scaled by forward speed / "
+                               "this (below 0.1 m/s the moment at cruise would be tens of times the propellers')",
                                REQUIRED),
 })
 
