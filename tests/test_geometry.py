@@ -71,3 +71,14 @@ def test_signed_distance_on_axes_and_centre():
     assert signed_distance(ob, 0.0, 3.0) == pytest.approx(2.0)
     # inside on the major axis the nearest boundary point is off-axis: (4/3, sqrt(5)/3)
     assert signed_distance(ob, 1.0, 0.0) == pytest.approx(-math.sqrt(6.0) / 3.0)
+
+
+@pytest.mark.parametrize("q", [1e-12, 1e-16, 1e-17, 1e-20, 1e-300])
+def test_signed_distance_a_hair_off_the_major_axis(q):
+    """Found by the config fuzz: a point 1e-17 b off the major axis divided by zero in the root
+    search (z1 - 1 rounds to -1), and 1e-16 off it gave 1.044 for a distance of 1."""
+    ob = EllipseObstacle(1, 0.0, 0.0, 2.0, 1.0)
+    assert signed_distance(ob, 3.0, q) == pytest.approx(1.0, abs=1e-9)
+    assert signed_distance(ob, 1.0, q) == pytest.approx(-math.hypot(1.0 / 3.0, math.sqrt(5.0) / 3.0), abs=1e-9)
+    circle = EllipseObstacle(2, 0.0, 0.0, 1.0, 1.0)
+    assert signed_distance(circle, q, q) == pytest.approx(-1.0, abs=1e-9)        # at the centre

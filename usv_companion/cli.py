@@ -16,6 +16,7 @@ from .config import ConfigError, load_scenario
 from .daemon.profile_names import PROFILES
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT = 0, 1, 2
+KINDS = ("vessel", "scenario", "mission")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -41,6 +42,16 @@ def _parser() -> argparse.ArgumentParser:
     dm.add_argument("--lockstep", action="store_true", help="SITL in lockstep instead (deterministic)")
     dm.add_argument("--profile", default="sitl_exact", choices=PROFILES)
     dm.add_argument("--out", default="usv-demo", help="folder for tlog, decisions, truth and plot")
+
+    ck = sub.add_parser("check", help="validate vessel, scenario or mission files (exit 2 on the first error); "
+                                      "a scenario's sitl.camera is checked by usv-sitl")
+    ck.add_argument("files", nargs="+", help="YAML files")
+    ck.add_argument("--as", dest="kind", choices=KINDS, help="the kind of file (default: guessed from its keys)")
+
+    cd = sub.add_parser("config-doc", help="the configuration key reference (Markdown), from the schema")
+    mode = cd.add_mutually_exclusive_group()
+    mode.add_argument("--write", metavar="FILE", help="replace the generated part of FILE (docs/configuration.md)")
+    mode.add_argument("--check", metavar="FILE", help="exit 1 if FILE's generated part is out of date")
 
     from .campaign.cli import add_parser as add_campaign
     add_campaign(sub)
@@ -72,6 +83,10 @@ def main(argv=None) -> int:
             return _demo(args)
         if args.command == "plot":
             return _plot(args)
+        if args.command == "check":
+            return _check(args)
+        if args.command == "config-doc":
+            return _config_doc(args)
         if args.command == "logdump":
             from .mavlink.logdump import main as logdump
             return logdump(args.mavlogdump_args)
@@ -173,6 +188,86 @@ def _demo(args) -> int:
     if code != 0 and res.get("sitl_stderr"):
         print(res["sitl_stderr"].strip()[-2000:], file=sys.stderr)
     return code
+
+
+def _kind_of(path: str) -> str:
+    from .config import read_yaml
+
+    data = read_yaml(path)
+    keys = set(data) if isinstance(data, dict) else set()
+    if "model" in keys or "thrusters" in keys:
+        return "vessel"
+    if keys & {"link", "inputs", "output", "safety", "logs", "origin", "autopilot_params"}:
+        return "mission"
+    if keys & {"start", "target", "obstacles", "simulation", "plant", "sitl"}:
+        return "scenario"
+    raise ConfigError(path, "", "cannot tell whether this is a vessel, scenario or mission file; give --as")
+
+
+def _check(args) -> int:
+    from .config import load_vessel
+    from .daemon.mission import load_mission
+
+    loaders = {"vessel": load_vessel, "scenario": load_scenario, "mission": load_mission}
+    for path in args.files:
+        kind = args.kind or _kind_of(path)
+        loaded = loaders[kind](path)
+        if kind == "mission" and loaded.inputs.camera is not None:
+            from .config import Section
+            from .vision import camera_config_from      # OpenCV: only for a camera mission
+
+            camera_config_from(Section(loaded.inputs.camera, str(path), "inputs.camera"), Path(path).parent)
+        print(f"{path}: valid {kind}")
+    return EXIT_OK
+
+
+def reference_tables():
+    """The tables of docs/configuration.md's key reference, in order."""
+    from .config import pilot, scenario, simulator
+    from .config.reference import Table
+    from .daemon import mission
+
+    return [
+        Table("Vessel file", "vessel-file", pilot.VESSEL, "`config/vessels/*.yaml`."),
+        Table("Scenario file", "scenario-file", scenario.SCENARIO, "`config/scenarios/*.yaml`: "
+              "`usv-companion simulate` and `usv-sitl` read it."),
+        Table("Obstacle", "obstacle", scenario.OBSTACLE, "An item of a scenario's `obstacles` or a "
+              "mission's `inputs.chart`."),
+        Table("Target", "target", scenario.TARGET, "A scenario's `target` or a mission's "
+              "`inputs.target_motion`: it holds at its start for `hold_s`, then moves in one of three ways."),
+        Table("Planner", "planner", pilot.PLANNER, "`planner:` of a scenario or mission (paper Section 2)."),
+        Table("Controller", "controller", pilot.CONTROLLER, "`controller:` (paper Section 3, derivation in "
+              "`usv_companion/core/controller.py`)."),
+        Table("Estimator", "estimator", pilot.ESTIMATOR, "`estimator:` (the EKF, `usv_companion/core/estimator.py`)."),
+        Table("The sitl: section", "sitl-section", simulator.SITL, "A scenario's `sitl:`: the MAVLink "
+              "simulator's settings (docs/sitl.md). Every key is optional.", "sitl."),
+        Table("Mission file", "mission-file", mission.MISSION, "`config/missions/*.yaml`: `usv-companion run "
+              "--config` reads it (docs/daemon.md)."),
+    ]
+
+
+def _config_doc(args) -> int:
+    from .config.reference import current_block, render, replace_block
+
+    block = render(reference_tables())
+    target = args.write or args.check
+    if target is None:
+        sys.stdout.write(block)
+        return EXIT_OK
+    from .config.yamlio import read_text
+
+    text = read_text(Path(target))
+    if args.check:
+        if current_block(text) != block:
+            print(f"usv-companion: {target} is out of date: run usv-companion config-doc --write {target}",
+                  file=sys.stderr)
+            return EXIT_INTERNAL
+        return EXIT_OK
+    new = replace_block(text, block)
+    if new is None:
+        raise ConfigError(target, "", "has no generated part (the BEGIN/END markers of usv-companion config-doc)")
+    Path(target).write_text(new)
+    return EXIT_OK
 
 
 def _plot(args) -> int:

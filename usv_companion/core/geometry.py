@@ -91,8 +91,11 @@ def signed_distance(ob: EllipseObstacle, north: float, east: float) -> float:
 
 
 def _distance_first_quadrant(a: float, b: float, p: float, q: float) -> float:
-    """Distance from (p, q), p, q >= 0, to the ellipse (x/a)^2 + (y/b)^2 = 1 with a >= b."""
-    if q > 0.0:
+    """Distance from (p, q), p, q >= 0, to the ellipse (x/a)^2 + (y/b)^2 = 1 with a >= b.
+
+    A point within 1e-9 b of the major axis is taken as on it (the distance is 1-Lipschitz, so
+    by at most that much): nearer, the root search's s + 1 cancels to nothing."""
+    if q > 1e-9 * b:
         if p > 0.0:
             z0, z1 = p / a, q / b
             g = z0 * z0 + z1 * z1 - 1.0

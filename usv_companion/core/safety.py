@@ -16,9 +16,9 @@ stop: gamma is at most the vessel's braking deceleration over its speed cap (a_b
 `braking_rate`). From inside (h < 0) the same constraint drives the vessel out at gamma |h|.
 
 The desired velocity is tracked with a lag (the vessel cannot shed its speed at once), so the
-same constraint is also enforced at a look-ahead point p + v tau, the vessel's position tau
-seconds ahead at its present velocity, with tau the time to stop from the cap at a_brake: the
-filter starts braking that much earlier when the vessel runs at an obstacle, and does nothing
+same constraint is also enforced at a look-ahead point p + v tau against the obstacles as they
+will be tau seconds later, with tau the time to stop from the cap at a_brake: the filter starts
+braking that much earlier when the vessel runs at an obstacle or one closes in, and does nothing
 when it runs past one (on a tangent the look-ahead point lies further out).
 
 Every obstacle whose distance could close within the time the filter needs is watched: the
@@ -32,6 +32,12 @@ import math
 from typing import Iterable
 
 from .types import EllipseObstacle
+
+
+#: The bow speed limit: obstacles whose gradient makes an angle of more than 90 + asin(0.2),
+#: about 102 degrees, with the bow; astern at most a quarter of the cap.
+BOW_COSINE = 0.2
+BACK_OFF_FRACTION = 0.25
 
 
 class BarrierFilter:
@@ -64,7 +70,8 @@ class BarrierFilter:
             x1, x2 = north - e.north, east - e.east
             u, v = (c * x1 + s * x2) / e.a, (-s * x1 + c * x2) / e.b
             lower = e.b * max(math.sqrt(u * u + v * v) - 1.0, 0.0)
-            if lower < (self.speed_cap + math.hypot(e.vn, e.ve)) / self.rate + lead + self.margin_m:
+            closing = self.speed_cap + math.hypot(e.vn, e.ve)
+            if lower < closing / self.rate + lead + closing * self.lookahead_s + self.margin_m:
                 self._watched.append(e)
 
     @property
@@ -75,8 +82,8 @@ class BarrierFilter:
         """F corrected so that no watched obstacle's h falls faster than gamma h (see above),
         at the vessel and at its look-ahead point."""
         vn, ve = self._apply(north, east, t, vn, ve)
-        if self._lead != (0.0, 0.0):
-            vn, ve = self._apply(north + self._lead[0], east + self._lead[1], t, vn, ve)
+        if self.lookahead_s > 0.0:
+            vn, ve = self._apply(north + self._lead[0], east + self._lead[1], t + self.lookahead_s, vn, ve)
         return vn, ve
 
     def _apply(self, north: float, east: float, t: float, vn: float, ve: float) -> tuple[float, float]:
@@ -109,7 +116,10 @@ class BarrierFilter:
         direction (dn, de) keeps every watched obstacle's constraint: u grad rho . d >=
         -gamma h + grad rho . (v_o + phi_dot x r). The controller caps its surge reference by
         it along the bow: a boat turning away from an obstacle must not drive into it meanwhile
-        (the desired velocity can be safe while the arc that reaches it is not)."""
+        (the desired velocity can be safe while the arc that reaches it is not). Only obstacles
+        the direction points into (by more than asin(BOW_COSINE)) limit it, and it asks for no
+        more than BACK_OFF_FRACTION of the cap astern: a bow nearly tangent to an obstacle that
+        closes in must turn, not reverse."""
         gamma = self.rate
         dt = t - self._t
         limit = math.inf
@@ -125,11 +135,12 @@ class BarrierFilter:
                 continue
             gu, gv = u / (ob.a * rho), v / (ob.b * rho)
             gn, ge = c * gu - s * gv, s * gu + c * gv
+            norm = math.hypot(gn, ge)
             g = gn * dn + ge * de
-            if g >= 0.0:
-                continue                                     # moving along d opens the distance
+            if g >= -BOW_COSINE * norm:
+                continue             # along d the distance opens, or barely closes: not the bow's job
             need = -gamma * (rho - 1.0) + gn * (ob.vn - ob.turn_rate * x2) + ge * (ob.ve + ob.turn_rate * x1)
-            limit = min(limit, need / g)
+            limit = min(limit, max(need / g, -BACK_OFF_FRACTION * self.speed_cap))
         return limit
 
 
