@@ -185,6 +185,18 @@ def test_ci_campaign_runs_every_scene_and_the_report_matches_the_records(ci_camp
         assert (results / png).read_bytes()[:4] == b"\x89PNG"
 
 
+def test_ci_campaign_meets_the_safety_acceptance(ci_campaign):
+    """Issue 9's figures on the CI campaign: no collision by truth (hull or point), at least
+    98 % caught, no flicker, nothing non-finite. The failing scenes are named."""
+    _, results = ci_campaign
+    ms = {p.stem: json.loads(p.read_text())["metrics"] for p in sorted(results.glob("s11_*.json"))}
+    assert len(ms) == CI_SCENES
+    assert [k for k, m in ms.items() if m["collided"]] == []
+    assert [k for k, m in ms.items() if m["non_finite"] or m["flicker"]] == []
+    assert sum(m["caught"] for m in ms.values()) >= 0.98 * CI_SCENES, \
+        [k for k, m in ms.items() if not m["caught"]]
+
+
 def test_a_scene_run_twice_gives_identical_records(ci_campaign):
     scenes, results = ci_campaign
     f = sorted(scenes.glob("*_crossing.yaml"))[0]

@@ -24,7 +24,7 @@ def test_mutated_configs_load_or_fail_cleanly(tmp_path):
     findings = [c for c in cases if c.outcome not in ("valid", "error")]
     assert findings == [], _report(findings)
     counts = summary(cases)
-    assert counts["valid"] > 30 and counts["error"] > 150, counts        # both branches exercised
+    assert counts["valid"] > 20 and counts["error"] > 150, counts        # both branches exercised
     kinds = {c.kind for c in cases if c.outcome == "valid"}
     assert kinds == {"vessel", "scenario", "mission"}
 

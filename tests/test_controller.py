@@ -13,7 +13,12 @@ from usv_companion.core.types import TargetState
 P = PAPER_MODEL
 
 
-def setup(state, cfg=ControllerConfig(b_min=1e-6, uncertainty=0.0), obstacles=()):
+# the sliding-mode laws alone: no blend to the heading law (band 0, blend angles at pi)
+PURE_SMC = ControllerConfig(b_min=1e-6, uncertainty=0.0, lateral_band_mps=0.0,
+                            heading_blend_start_rad=math.pi, heading_blend_end_rad=math.pi)
+
+
+def setup(state, cfg=PURE_SMC, obstacles=()):
     n, e, yaw, vx, vy, w = state
     planner = Planner(PlannerConfig(speed_cap_mps=10.0, barrier_rate=0.0, transition_s=0.2))
     c, s = math.cos(yaw), math.sin(yaw)

@@ -47,6 +47,7 @@ def test_noisy_poses_at_a_tangent_do_not_flicker():
     ob = EllipseObstacle(1, 10.0, 1.0, 2.0, 1.0)
     rng = np.random.default_rng(1)
     p = Planner(PlannerConfig())
+    literal = Planner(PlannerConfig(paper_mode=True))          # the raw line-of-sight test
     switches = 0
     raw_flips = 0
     prev_raw = None
@@ -55,7 +56,7 @@ def test_noisy_poses_at_a_tangent_do_not_flicker():
         n, e = 4.0 + 0.001 * i, -0.0 + 0.003 * rng.standard_normal()
         tgt = TargetState(16.0, 0.0 + 0.003 * rng.standard_normal())
         switches += p.update(t, n, e, (0.1, 0.0), tgt, [ob])
-        raw = p._scan(n, e, tgt, [ob], None)[0] != []
+        raw = literal._scan(n, e, tgt, [ob])[0] != []
         raw_flips += prev_raw is not None and raw != prev_raw
         prev_raw = raw
     assert raw_flips > 20                     # the situation really is ambiguous
@@ -63,7 +64,7 @@ def test_noisy_poses_at_a_tangent_do_not_flicker():
 
 
 def test_dwell_and_release_rules():
-    cfg = PlannerConfig(dwell_s=1.0)
+    cfg = PlannerConfig(dwell_s=1.0, paper_mode=True)     # no clearance: the paper's ellipse
     ob = EllipseObstacle(1, 10.0, 0.0, 2.0, 1.0)
     p = Planner(cfg)
     p.update(0.0, 0.0, 0.0, (0.0, 0.0), TARGET, [ob])
@@ -93,11 +94,11 @@ def test_a_new_obstacle_replaces_the_current_only_when_clearly_nearer():
 
 def test_inside_an_ellipse_only_an_inward_line_of_sight_blocks():
     ob = EllipseObstacle(1, 0.0, 0.0, 2.0, 1.0)
-    p = Planner(PlannerConfig())
-    hits, _, _ = p._scan(1.5, 0.0, TargetState(10.0, 0.0), [ob], None)      # heading out
+    p = Planner(PlannerConfig(paper_mode=True))
+    hits, _, _ = p._scan(1.5, 0.0, TargetState(10.0, 0.0), [ob])      # heading out
     assert hits == []
-    hits, _, _ = p._scan(1.5, 0.0, TargetState(-10.0, 0.0), [ob], None)     # heading through
-    assert [o.id for o, _ in hits] == [1]
+    hits, _, _ = p._scan(1.5, 0.0, TargetState(-10.0, 0.0), [ob])     # heading through
+    assert [o.id for o, _, _ in hits] == [1]
 
 
 def test_desired_velocity_is_continuous_across_a_switch():
@@ -119,7 +120,7 @@ def test_safety_filter_enforces_the_barrier_condition_on_other_ellipses():
     d ell/dt >= -gamma ell (moving, rotating ellipse), and following it never enters."""
     gamma = 2.0
     ob = EllipseObstacle(2, 5.0, 1.45, 2.0, 1.0, 0.2, vn=-0.05, ve=0.02, turn_rate=0.05)
-    p = Planner(PlannerConfig(barrier_rate=gamma, barrier_margin_m=0.0))
+    p = Planner(PlannerConfig(barrier_rate=gamma, barrier_margin_m=0.0, paper_mode=True))
     p.update(0.0, 2.0, 0.0, (0.0, 0.0), TargetState(12.0, 0.0), [ob])
     assert p.plan.kind == "target"                  # the LOS passes west of the ellipse
     rng = np.random.default_rng(4)
@@ -143,7 +144,7 @@ def test_safety_filter_enforces_the_barrier_condition_on_other_ellipses():
             n, e, t = n + vn * 0.005, e + ve * 0.005, t + 0.005
             low = min(low, level(ob.at(t), n, e))
         return low
-    unfiltered = Planner(PlannerConfig(barrier_rate=0.0))
+    unfiltered = Planner(PlannerConfig(barrier_rate=0.0, paper_mode=True))
     unfiltered.update(0.0, 2.0, 0.0, (0.0, 0.0), TargetState(12.0, 0.0), [ob])
     assert deepest(unfiltered) < -0.3
     assert deepest(p) > -1e-3
@@ -153,20 +154,23 @@ def test_vectorised_scan_agrees_with_the_loop():
     rng = np.random.default_rng(2)
     obs = [EllipseObstacle(i, *rng.uniform(0, 30, 2), a := rng.uniform(0.5, 2), a * 0.6, rng.uniform(-3, 3))
            for i in range(60)]
+    compared = 0
     for k in range(30):
-        p = Planner(PlannerConfig(inflation_m=0.3))
+        p = Planner(PlannerConfig(inflation_m=0.3, paper_mode=True))
         p._released_id = obs[k].id
         n, e = rng.uniform(0, 30, 2)
         tgt = TargetState(*rng.uniform(0, 30, 2))
-        h1, c1, n1 = p._scan(n, e, tgt, obs, obs[k + 1].id)
-        h2, c2, n2 = p._scan_vectorised(n, e, tgt, ObstacleSet(obs), obs[k + 1].id)
-        assert [(o.id, pytest.approx(s)) for o, s in h1] == [(o.id, s) for o, s in h2]
+        h1, c1, n1 = p._scan(n, e, tgt, obs)
+        h2, c2, n2 = p._scan_vectorised(n, e, tgt, ObstacleSet(obs))
+        assert [(o.id, pytest.approx(s)) for o, s, _ in h1] == [(o.id, s) for o, s, _ in h2]
+        compared += len(h1)
         assert c1 == c2 and sorted(o.id for o in n1) == sorted(o.id for o in n2)
+    assert compared > 30                      # the lines of sight did cross ellipses
 
 
 def test_a_vessel_inside_the_active_ellipse_steers_out_at_the_barrier_rate():
     ob = EllipseObstacle(1, 10.0, 0.0, 2.0, 1.0)
-    p = Planner(PlannerConfig(barrier_rate=2.0))
+    p = Planner(PlannerConfig(barrier_rate=2.0, paper_mode=True))
     p.update(0.0, 0.0, 0.0, (0.0, 0.0), TARGET, [ob])
     assert p.plan.obstacle_id == 1
     p.update(0.1, 9.0, 0.5, (0.0, 0.0), TargetState(-20.0, 0.0), [ob])   # pushed inside
@@ -176,7 +180,7 @@ def test_a_vessel_inside_the_active_ellipse_steers_out_at_the_barrier_rate():
         h = 1e-6
         rate = (level(ob, n + vn * h, e + ve * h) - level(ob, n - vn * h, e - ve * h)) / (2 * h)
         assert ell < 0 and rate >= 2.0 * -ell - 1e-6
-    literal = Planner(PlannerConfig(barrier_rate=0.0))
+    literal = Planner(PlannerConfig(barrier_rate=0.0, paper_mode=True))
     literal.update(0.0, 0.0, 0.0, (0.0, 0.0), TARGET, [ob])
     vn, ve = literal.desired(9.0, 0.5, 5.0)
     h = 1e-6

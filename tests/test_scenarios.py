@@ -13,8 +13,12 @@ from usv_companion.config import load_scenario
 from usv_companion.simulation.offline import simulate
 
 
-def run(name, noise_seed=None):
+def run(name, noise_seed=None, paper_mode=False):
     sc = load_scenario(SCENARIOS / f"{name}.yaml")
+    if paper_mode:
+        pilot = sc.pilot
+        sc = dataclasses.replace(sc, pilot=dataclasses.replace(
+            pilot, planner=dataclasses.replace(pilot.planner, paper_mode=True)))
     if noise_seed is not None:
         sc = dataclasses.replace(sc, simulation=dataclasses.replace(
             sc.simulation, position_noise_m=0.003, heading_noise_rad=math.radians(0.15), seed=noise_seed))
@@ -44,10 +48,31 @@ def test_case1_four_trajectories_caught_within_90_s(noise_seed):
 
 
 @pytest.mark.parametrize("noise_seed", [None, 1, 2])
-def test_case2_three_trajectories_caught_under_65_s(noise_seed):
-    m = run("paper_sim_case2", noise_seed)
+def test_case2_three_trajectories_caught_under_65_s_in_paper_mode(noise_seed):
+    m = run("paper_sim_case2", noise_seed, paper_mode=True)
     assert sequence(m) == CASE2
     assert m["caught"] and m["catch_time_s"] < 65.0
+    check_clean(m)
+
+
+@pytest.mark.parametrize("noise_seed", [None, 1, 2])
+def test_case2_in_safe_mode_circles_obstacle_1_too(noise_seed):
+    """The safe planner's limit cycle around obstacle 2 lies a clearance further out and turns
+    faster, so the vessel leaves it where the line of sight to the moving target crosses
+    obstacle 1, and circles that too (docs/planner.md, "The paper's scenes"): one trajectory
+    more than the paper's, caught in less than half its time."""
+    m = run("paper_sim_case2", noise_seed)
+    assert sequence(m) == CASE2[:2] + [("limit_cycle", 1), ("target", None)]
+    assert m["caught"] and m["catch_time_s"] < 35.0
+    check_clean(m)
+
+
+@pytest.mark.parametrize("name, expected, limit_s", [("paper_sim_case1", CASE1, 90.0),
+                                                    ("paper_experiment", EXPERIMENT, 25.0)])
+def test_paper_mode_keeps_the_structure_of_cases_1_and_the_experiment(name, expected, limit_s):
+    m = run(name, paper_mode=True)
+    assert sequence(m) == expected
+    assert m["caught"] and m["catch_time_s"] <= limit_s
     check_clean(m)
 
 

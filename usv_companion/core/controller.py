@@ -91,6 +91,10 @@ class ControlOutput:
     mode: str                         # "smc" | "guard"
 
 
+#: Below this desired speed (m/s) the desired velocity has no direction.
+_NO_DIRECTION_MPS = 1e-9
+
+
 def sat(x: float) -> float:
     return x if -1.0 <= x <= 1.0 else math.copysign(1.0, x)
 
@@ -195,9 +199,11 @@ class SlidingModeController:
         return weight
 
     def _heading_moment(self, yaw, vx, vy, w, F) -> float:
-        """T of a critically damped heading response of bandwidth w_n toward F (computed torque)."""
+        """T of a critically damped heading response of bandwidth w_n toward F (computed torque).
+        With no desired velocity (the ramps' first instant) there is no heading to turn to: the
+        heading is held (atan2(0, 0) = 0 would turn every boat toward north)."""
         p = self.p
-        err = wrap_angle(math.atan2(F[1], F[0]) - yaw)
+        err = wrap_angle(math.atan2(F[1], F[0]) - yaw) if math.hypot(F[0], F[1]) > _NO_DIRECTION_MPS else 0.0
         wn = self.c.guard_bandwidth_rad_s
         return p.m33 * (wn * wn * err - 2.0 * wn * w) + (p.m22 - p.m11) * vx * vy + p.d3 * spow(w, p.alpha3)
 

@@ -87,6 +87,7 @@ class PlannerConfig:
     barrier_range_m: float = 0.5       # paper mode: obstacles nearer than this are filtered
     paper_mode: bool = False           # the paper's method (see the module docstring)
     clearance_hull_lengths: float = 0.25   # safe mode: limit cycles this far beyond the inflation
+    engage_clearance_fraction: float = 1.0  # safe mode: the line-of-sight test keeps this much of it
     cycle_speed_fraction: float = 0.6  # safe mode: tangential speed on cycles / cap (0: cycle_rate)
     horizon_s: float = 8.0             # safe mode: how far ahead moving obstacles are predicted
     merge_touching: bool = True        # safe mode: touching inflated ellipses planned as one
@@ -119,6 +120,7 @@ class Planner:
         m = vessel.model
         self.safe = not config.paper_mode
         self.clearance_m = config.clearance_hull_lengths * vessel.length_m if self.safe else 0.0
+        self._engage_less_m = (1.0 - config.engage_clearance_fraction) * self.clearance_m
         self._merger = Merger(vessel.length_m) if self.safe and config.merge_touching else None
         brake = braking_rate(vessel.max_reverse_n, m.m11, m.d1, m.alpha1, cap)
         gamma = min(config.barrier_rate, brake)
@@ -284,7 +286,12 @@ class Planner:
             if ob.id == current:
                 cur_ob = ob
             shrink = cfg.reengage_shrink if ob.id == self._released_id else 1.0
-            hit = blocking_entry(ob, north, east, target.north, target.east, cfg.speed_cap_mps,
+            test = ob
+            if self._engage_less_m > 0.0:
+                less = min(self._engage_less_m, 0.5 * ob.b)
+                test = EllipseObstacle(ob.id, ob.north, ob.east, ob.a - less, ob.b - less, ob.orientation,
+                                       ob.vn, ob.ve, ob.turn_rate)
+            hit = blocking_entry(test, north, east, target.north, target.east, cfg.speed_cap_mps,
                                  cfg.horizon_s, shrink)
             if hit is not None:
                 hits.append((ob, hit[0], (hit[1], hit[2])))

@@ -1,0 +1,134 @@
+"""The rules the safe planner adds to the paper's method (docs/planner.md), one test each.
+
+Each test builds the situation the rule exists for and checks the outcome that the rule
+produces; the literal paper mode (`paper_mode: true`) is the contrast where it helps show that
+the situation really needs the rule."""
+
+import math
+
+import pytest
+
+from usv_companion.core.geometry import level
+from usv_companion.core.planner import Planner, PlannerConfig
+from usv_companion.core.prediction import blocking_entry, rotation_sense
+from usv_companion.core.types import EllipseObstacle, TargetState
+from usv_companion.core.vessel import Vessel
+
+TARGET = TargetState(30.0, 0.0)
+
+
+def test_a_crosser_is_engaged_before_it_blocks_the_line_of_sight():
+    """Remark 7's crosser: 3.6 m east of the line, closing at 0.6 m/s, it meets the vessel's
+    straight run 6 m ahead. Now it does not block; predicted over 8 s, it does."""
+    crosser = EllipseObstacle(1, 6.0, 3.6, 1.0, 0.6, 0.0, vn=0.0, ve=-0.6)
+    assert blocking_entry(crosser, 0.0, 0.0, 30.0, 0.0, 1.0, 0.0) is None          # now: clear
+    hit = blocking_entry(crosser, 0.0, 0.0, 30.0, 0.0, 1.0, 8.0)
+    assert hit is not None and 3.0 < hit[0] < 6.0
+    safe = Planner(PlannerConfig(speed_cap_mps=1.0))
+    safe.update(0.0, 0.0, 0.0, (0.0, 0.0), TARGET, [crosser])
+    assert safe.plan.kind == "limit_cycle" and safe.plan.obstacle_id == 1
+    literal = Planner(PlannerConfig(speed_cap_mps=1.0, paper_mode=True))
+    literal.update(0.0, 0.0, 0.0, (0.0, 0.0), TARGET, [crosser])
+    assert literal.plan.kind == "target"
+
+
+def test_an_obstacle_that_will_have_crossed_is_not_circled():
+    """Moving away from the line at 0.5 m/s from 1 m beside it, it is gone when the vessel
+    gets there, although it clips the line of sight now."""
+    leaving = EllipseObstacle(1, 15.0, 1.0, 1.0, 1.2, 0.0, vn=0.0, ve=0.5)
+    assert blocking_entry(leaving, 0.0, 0.0, 30.0, 0.0, 1.0, 0.0) is not None
+    assert blocking_entry(leaving, 0.0, 0.0, 30.0, 0.0, 1.0, 15.0) is None
+
+
+def test_overlapping_inflated_ellipses_are_planned_as_one():
+    """A gap narrower than the hull: the limit cycle goes around both, never between."""
+    vessel = Vessel()
+    gap = 0.5 * vessel.length_m
+    a = EllipseObstacle(1, 15.0, -1.0 - gap / 2, 1.0, 1.0)
+    b = EllipseObstacle(2, 15.0, 1.0 + gap / 2, 1.0, 1.0)
+    merged = Planner(PlannerConfig(), vessel)
+    merged.update(0.0, 0.0, 0.0, (0.0, 0.0), TARGET, [a, b])
+    assert merged.plan.kind == "limit_cycle"
+    assert merged.members[merged.plan.obstacle_id] == (1, 2)
+    alone = Planner(PlannerConfig(merge_touching=False), vessel)
+    alone.update(0.0, 0.0, 0.0, (0.0, 0.0), TARGET, [a, b])
+    assert alone.members[alone.plan.obstacle_id] in ((1,), (2,))
+
+
+def test_the_limit_cycle_lies_outside_the_inflated_ellipse_by_the_clearance():
+    vessel = Vessel()
+    ob = EllipseObstacle(1, 15.0, 0.0, 2.0, 1.0)
+    p = Planner(PlannerConfig(inflation_m=0.3), vessel)
+    p.update(0.0, 0.0, 0.0, (0.0, 0.0), TARGET, [ob])
+    cycle = p._field.obstacle
+    assert p.clearance_m == pytest.approx(0.25 * vessel.length_m)
+    assert cycle.a == pytest.approx(2.0 + 0.3 + p.clearance_m)
+    assert cycle.b == pytest.approx(1.0 + 0.3 + p.clearance_m)
+    literal = Planner(PlannerConfig(inflation_m=0.3, paper_mode=True), vessel)
+    literal.update(0.0, 0.0, 0.0, (0.0, 0.0), TARGET, [ob])
+    assert literal._field.obstacle.a == pytest.approx(2.3)
+
+
+def test_a_target_inside_the_clearance_ring_stays_outside_the_planning_ellipse():
+    vessel = Vessel()
+    ob = EllipseObstacle(1, 15.0, 0.0, 2.0, 1.0)
+    target = TargetState(17.0 + 0.3 + 0.5 * 0.25 * vessel.length_m, 0.0)   # within the ring
+    p = Planner(PlannerConfig(inflation_m=0.3), vessel)
+    p.update(0.0, 0.0, 0.0, (0.0, 0.0), target, [ob])
+    assert p.plan.kind == "limit_cycle" and p.plan.obstacle_id == 1
+    assert level(p._field.obstacle, target.north, target.east) > 0.0         # still reachable
+
+
+def test_the_final_desired_velocity_never_exceeds_the_cap():
+    cap = 0.8
+    obs = [EllipseObstacle(1, 8.0, 0.5, 2.0, 1.0), EllipseObstacle(2, 12.0, -2.0, 1.5, 1.0)]
+    p = Planner(PlannerConfig(speed_cap_mps=cap))
+    p.update(0.0, 0.0, 0.0, (0.0, 0.0), TARGET, obs)
+    worst = 0.0
+    for i in range(200):
+        n, e = 4.0 + 0.05 * i, -3.0 + 0.03 * i
+        p.update(0.1 * i, n, e, (0.5, 0.0), TARGET, obs)
+        worst = max(worst, math.hypot(*p.desired(n, e, 0.1 * i + 0.05)))
+    assert worst <= cap + 1e-9
+    assert worst > 0.5 * cap
+
+
+def test_the_barrier_looks_ahead_as_far_as_the_vessel_needs_to_stop():
+    """An obstacle 1.3 m ahead is outside the paper filter's fixed range but inside the
+    stopping distance at the cap: the safe filter slows the run at it, the paper's does not."""
+    ob = EllipseObstacle(7, 5.0, 0.0, 1.0, 1.0)
+    target = TargetState(5.0, 30.0)          # target east: the line of sight does not cross it
+    safe = Planner(PlannerConfig(speed_cap_mps=1.5))
+    literal = Planner(PlannerConfig(speed_cap_mps=1.5, paper_mode=True))
+    for p in (safe, literal):
+        p.update(0.0, 2.7, 0.0, (1.5, 0.0), target, [ob])
+        assert p.plan.kind == "target"
+    # a field pointing straight at the ellipse: the run north from (2.7, 0)
+    vn_safe, _ = safe.barrier.apply(2.7, 0.0, 0.0, 1.5, 0.0)
+    vn_paper, _ = literal._paper_barrier(2.7, 0.0, 0.0, 1.5, 0.0)
+    assert vn_paper == pytest.approx(1.5)
+    assert vn_safe < 1.2
+
+
+def test_the_rotation_sense_passes_behind_a_crosser():
+    """A westbound crosser east of the line: passing behind it means going round its east
+    side (ccw, the convention of test_planner's rotation sign test). The relative motion picks
+    that sense; the line of sight to a target slightly west would pick the west side, ahead of
+    the crosser."""
+    crosser = EllipseObstacle(1, 6.0, 2.0, 1.5, 1.0, 0.0, vn=0.0, ve=-0.4)
+    target = TargetState(30.0, -0.5)
+    assert rotation_sense(crosser, 0.0, 0.0, target.north, target.east) == 1       # cw: ahead
+    safe = Planner(PlannerConfig(speed_cap_mps=1.0))
+    safe.update(0.0, 0.0, 0.0, (0.0, 0.0), target, [crosser])
+    assert safe.plan.kind == "limit_cycle" and safe.plan.direction == "ccw"
+
+
+def test_a_spinning_ellipse_is_planned_as_the_shape_it_sweeps():
+    vessel = Vessel()
+    stick = EllipseObstacle(1, 15.0, 0.0, 3.0, 0.3, 0.0, turn_rate=0.5)
+    p = Planner(PlannerConfig(), vessel)
+    swept = p._swept(stick)
+    assert swept.b > 0.3 + 0.5 * (3.0 - 0.3)           # nearly a disc at this spin
+    assert abs(swept.turn_rate) < abs(stick.turn_rate)
+    still = EllipseObstacle(1, 15.0, 0.0, 3.0, 0.3, 0.0)
+    assert p._swept(still) is still
