@@ -9,7 +9,7 @@ import math
 import pytest
 
 from usv_companion.core.geometry import level
-from usv_companion.core.planner import Planner, PlannerConfig
+from usv_companion.core.planner import Planner, PlannerConfig, max_yaw_rate
 from usv_companion.core.prediction import blocking_entry, rotation_sense
 from usv_companion.core.types import EllipseObstacle, TargetState
 from usv_companion.core.vessel import Vessel
@@ -132,3 +132,21 @@ def test_a_spinning_ellipse_is_planned_as_the_shape_it_sweeps():
     assert abs(swept.turn_rate) < abs(stick.turn_rate)
     still = EllipseObstacle(1, 15.0, 0.0, 3.0, 0.3, 0.0)
     assert p._swept(still) is still
+
+
+def test_a_small_slender_ellipse_is_circled_no_faster_than_the_vessel_turns():
+    """On a 0.37 x 0.15 m stick the cycle's speed would ask 3.4 rad/s at the ends of the
+    major axis (Omega a / b), more than the vessel can; the rate is held to half its top yaw rate."""
+    vessel = Vessel()
+    stick = EllipseObstacle(1, 10.0, 0.0, 0.37, 0.15, 0.3)
+    limited = Planner(PlannerConfig(), vessel)
+    limited.update(0.0, 0.0, 0.0, (0.0, 0.0), TARGET, [stick])
+    unlimited = Planner(PlannerConfig(cycle_turn_fraction=0.0), vessel)
+    unlimited.update(0.0, 0.0, 0.0, (0.0, 0.0), TARGET, [stick])
+    cycle = limited._field.obstacle
+    turn = limited._cycle_rate(cycle, 1) * cycle.a / cycle.b
+    assert turn == pytest.approx(0.5 * max_yaw_rate(vessel))
+    assert unlimited._cycle_rate(cycle, 1) * cycle.a / cycle.b > 1.5 * max_yaw_rate(vessel)   # beyond the top rate
+    # a large ellipse keeps the speed rule
+    big = EllipseObstacle(2, 10.0, 0.0, 2.0, 1.5)
+    assert limited._cycle_rate(big, 1) == pytest.approx(unlimited._cycle_rate(big, 1))

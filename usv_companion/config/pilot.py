@@ -181,6 +181,8 @@ PLANNER = Record(PlannerConfig, {
     "clearance_hull_lengths": Num("[0, 10]", "hull lengths", "safe mode: limit cycles this far beyond the inflation"),
     "cycle_speed_fraction": Num("[0, 1]", "", "safe mode: tangential speed on a cycle / `speed_cap_mps` "
                                 "(0: `cycle_rate`)"),
+    "cycle_turn_fraction": Num("[0, 1]", "", "safe mode: a cycle turns at most this fraction of the vessel's "
+                               "top yaw rate (0: no limit)"),
     "horizon_s": Num("[0, 600]", "s", "safe mode: how far ahead moving obstacles are predicted"),
     "merge_touching": Flag("safe mode: touching inflated ellipses are planned around as one"),
 }, checks=[NotBoth("inflation_m", "hull_margin_m")])

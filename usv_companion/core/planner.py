@@ -87,8 +87,8 @@ class PlannerConfig:
     barrier_range_m: float = 0.5       # paper mode: obstacles nearer than this are filtered
     paper_mode: bool = False           # the paper's method (see the module docstring)
     clearance_hull_lengths: float = 0.25   # safe mode: limit cycles this far beyond the inflation
-    engage_clearance_fraction: float = 1.0  # safe mode: the line-of-sight test keeps this much of it
     cycle_speed_fraction: float = 0.6  # safe mode: tangential speed on cycles / cap (0: cycle_rate)
+    cycle_turn_fraction: float = 0.5   # safe mode: cycles ask at most this of the vessel's yaw rate
     horizon_s: float = 8.0             # safe mode: how far ahead moving obstacles are predicted
     merge_touching: bool = True        # safe mode: touching inflated ellipses planned as one
 
@@ -120,7 +120,6 @@ class Planner:
         m = vessel.model
         self.safe = not config.paper_mode
         self.clearance_m = config.clearance_hull_lengths * vessel.length_m if self.safe else 0.0
-        self._engage_less_m = (1.0 - config.engage_clearance_fraction) * self.clearance_m
         self._merger = Merger(vessel.length_m) if self.safe and config.merge_touching else None
         brake = braking_rate(vessel.max_reverse_n, m.m11, m.d1, m.alpha1, cap)
         gamma = min(config.barrier_rate, brake)
@@ -132,6 +131,7 @@ class Planner:
                             cap * cap / (2.0 * a_brake) + vessel.length_m if self.safe else 0.0)
         self.members: dict[int, tuple[int, ...]] = {}              # planning id -> obstacle ids
         self.keep_sense_gap_m = 2.0 * vessel.length_m + 2.0 * self.clearance_m
+        self.cycle_yaw_rate = config.cycle_turn_fraction * max_yaw_rate(vessel)
 
     # --- the field in force ---------------------------------------------------------------
     def desired(self, north: float, east: float, t: float) -> tuple[float, float]:
@@ -286,12 +286,7 @@ class Planner:
             if ob.id == current:
                 cur_ob = ob
             shrink = cfg.reengage_shrink if ob.id == self._released_id else 1.0
-            test = ob
-            if self._engage_less_m > 0.0:
-                less = min(self._engage_less_m, 0.5 * ob.b)
-                test = EllipseObstacle(ob.id, ob.north, ob.east, ob.a - less, ob.b - less, ob.orientation,
-                                       ob.vn, ob.ve, ob.turn_rate)
-            hit = blocking_entry(test, north, east, target.north, target.east, cfg.speed_cap_mps,
+            hit = blocking_entry(ob, north, east, target.north, target.east, cfg.speed_cap_mps,
                                  cfg.horizon_s, shrink)
             if hit is not None:
                 hits.append((ob, hit[0], (hit[1], hit[2])))
@@ -449,7 +444,13 @@ class Planner:
 
     def _cycle_rate(self, ob: EllipseObstacle, sigma: int) -> float:
         """|Omega_bar| for a new limit cycle: the configured rate (paper mode), or a tangential
-        speed over the ellipse's mean radius, raised by any spin that opposes the sense."""
+        speed over the ellipse's mean radius, raised by any spin that opposes the sense.
+
+        The speed is limited by the turn the vessel can make: on the cycle the point moves at
+        Omega (a sin, b cos) in the ellipse's frame, so at the ends of the major axis, where the
+        radius of curvature is b^2 / a, the path turns at Omega a / b; that is kept within
+        `cycle_turn_fraction` of the vessel's top yaw rate (`max_yaw_rate`). Small and slender
+        ellipses are circled slowly rather than with a tracking error the clearance cannot hold."""
         cfg = self.config
         if not self.safe:
             return cfg.cycle_rate
@@ -457,6 +458,8 @@ class Planner:
             rate = cfg.cycle_speed_fraction * cfg.speed_cap_mps / math.sqrt(0.5 * (ob.a ** 2 + ob.b ** 2))
         else:
             rate = cfg.cycle_rate
+        if self.cycle_yaw_rate > 0.0:
+            rate = min(rate, self.cycle_yaw_rate * min(ob.a, ob.b) / max(ob.a, ob.b))
         return rate + max(0.0, -sigma * ob.turn_rate)
 
     def _refresh(self, t: float, ob: EllipseObstacle):
@@ -466,6 +469,18 @@ class Planner:
 
     def _refresh_target(self, t: float, target: TargetState):
         self._field = TargetField(target, t, self._field.gain)
+
+
+def max_yaw_rate(vessel: Vessel) -> float:
+    """The steady yaw rate (rad/s) of the full differential moment against the yaw damping of
+    Eq. 26, d3 |r|^alpha3 = N_max, with N_max = (f_forward + f_reverse) B / 2 (or the vessel's
+    yaw-moment limit)."""
+    m = vessel.model
+    moment = min(0.5 * (vessel.max_forward_n + vessel.max_reverse_n) * vessel.separation_m,
+                 vessel.max_yaw_moment_nm)
+    if moment <= 0.0 or m.d3 <= 0.0:
+        return 0.0
+    return (moment / m.d3) ** (1.0 / m.alpha3)
 
 
 def _clearance_for(ob: EllipseObstacle, clearance: float, target: TargetState) -> float:
