@@ -150,3 +150,20 @@ def test_a_small_slender_ellipse_is_circled_no_faster_than_the_vessel_turns():
     # a large ellipse keeps the speed rule
     big = EllipseObstacle(2, 10.0, 0.0, 2.0, 1.5)
     assert limited._cycle_rate(big, 1) == pytest.approx(unlimited._cycle_rate(big, 1))
+
+
+def test_the_bow_limit_never_backs_the_vessel_into_an_obstacle_astern():
+    """Bow 0.02 m from one ellipse closing at 0.3 m/s, stern 0.05 m from another: backing away
+    from the first at its speed would reverse into the second, so the vessel backs no faster
+    than the barrier allows toward the one astern; with nothing astern it backs off at 0.3."""
+    ahead = EllipseObstacle(1, 1.02, 0.0, 1.0, 1.0, vn=-0.3)    # closing in on the bow
+    astern = EllipseObstacle(2, -1.05, 0.0, 1.0, 1.0)
+    target = TargetState(0.0, 30.0)
+    pinned = Planner(PlannerConfig())
+    pinned.update(0.0, 0.0, 0.0, (0.0, 0.0), target, [ahead, astern])
+    free = Planner(PlannerConfig())
+    free.update(0.0, 0.0, 0.0, (0.0, 0.0), target, [ahead])
+    assert free.bow_speed_limit(0.0, 0.0, 0.0, 0.0) == pytest.approx(-0.3)
+    allowed_astern = pinned.barrier.speed_limit_along(0.0, 0.0, 0.0, -1.0, 0.0)
+    assert 0.0 < allowed_astern < 0.1
+    assert pinned.bow_speed_limit(0.0, 0.0, 0.0, 0.0) == pytest.approx(-allowed_astern)

@@ -7,9 +7,12 @@ The planner inflates every ellipse by the hull margin and the clearance. Where t
 ellipses touch, the vessel cannot pass between them, yet each limit-cycle field sees only one
 ellipse: the vessel is steered into the cusp between them. So each group of touching inflated
 ellipses is planned around as one enclosing ellipse (the gap is closed), unless the vessel is
-inside that enclosing ellipse already (then merging would push it through the members; the
-members are planned around one by one and the safety filter keeps it off each), or the target is
-(it lies between the members).
+inside that enclosing ellipse already (then merging would push it through the members), or the
+target is (it lies between the members). Such a group is split: touching pairs whose own
+enclosing ellipse holds neither the vessel nor the target are joined (union-find), and each part
+is merged if its enclosure is clear of both, else planned around member by member (the safety
+filter keeps the vessel off each). A vessel that starts inside a ring of touching obstacles
+thus still sees the pairs around it closed.
 
 Enclosing ellipses are costly (`enclosing.enclose_ellipses`, a few ms), so each group's is
 cached and reused while the group moves nearly rigidly: translated by the members' mean
@@ -67,14 +70,50 @@ class Merger:
             key = tuple(o.id for o in members)
             live.add(key)
             enc = self._enclosure(key, members)
-            if _inside(enc, north, east) or (_inside(enc, target_north, target_east)
-                                             and not any(_inside(o, target_north, target_east) for o in members)):
-                out.extend(PlanningEllipse(o, (o.id,)) for o in members)
-            else:
+            if not _holds(enc, members, north, east, target_north, target_east):
                 out.append(PlanningEllipse(enc, key))
+                continue
+            for part in self._split(members, north, east, target_north, target_east, live):
+                if len(part) == 1:
+                    out.append(PlanningEllipse(part[0], (part[0].id,)))
+                    continue
+                pkey = tuple(o.id for o in part)
+                live.add(pkey)
+                penc = self._enclosure(pkey, part)
+                if _holds(penc, part, north, east, target_north, target_east):
+                    out.extend(PlanningEllipse(o, (o.id,)) for o in part)
+                else:
+                    out.append(PlanningEllipse(penc, pkey))
         for key in [k for k in self._cache if k not in live]:
             del self._cache[key]
         return out
+
+    def _split(self, members: tuple[EllipseObstacle, ...], north: float, east: float,
+               target_north: float, target_east: float, live: set) -> list[tuple[EllipseObstacle, ...]]:
+        """Parts of a group that may be merged: components of the touching pairs whose pair
+        enclosure holds neither the vessel nor the target, in id order."""
+        n = len(members)
+        parent = list(range(n))
+
+        def root(i: int) -> int:
+            while parent[i] != i:
+                parent[i] = parent[parent[i]]
+                i = parent[i]
+            return i
+
+        for i in range(n):
+            for j in range(i + 1, n):
+                pair = (members[i], members[j])
+                if len(touching_groups(list(pair), 0.5 * self.gap_m)) != 1:
+                    continue
+                key = (pair[0].id, pair[1].id)
+                live.add(key)
+                if not _holds(self._enclosure(key, pair), pair, north, east, target_north, target_east):
+                    parent[root(j)] = root(i)
+        parts: dict[int, list[EllipseObstacle]] = {}
+        for i in range(n):
+            parts.setdefault(root(i), []).append(members[i])
+        return [tuple(p) for p in sorted(parts.values(), key=lambda p: p[0].id)]
 
     def _enclosure(self, key: tuple[int, ...], members: tuple[EllipseObstacle, ...]) -> EllipseObstacle:
         c = self._cache.get(key)
@@ -104,6 +143,12 @@ def _moved(c: _Cached, now: tuple[EllipseObstacle, ...]):
     ve = sum(o.ve for o in now) / n
     return EllipseObstacle(e.id, e.north + dn, e.east + de, e.a + grow, e.b + grow, e.orientation,
                            vn, ve, 0.0), grow
+
+
+def _holds(enc: EllipseObstacle, members, north: float, east: float, tn: float, te: float) -> bool:
+    """True when the enclosure may not stand for its members: it holds the vessel, or the
+    target while no member does (a target inside a member cannot be reached anyway)."""
+    return _inside(enc, north, east) or (_inside(enc, tn, te) and not any(_inside(o, tn, te) for o in members))
 
 
 def _inside(ob: EllipseObstacle, north: float, east: float) -> bool:
