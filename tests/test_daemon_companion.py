@@ -169,7 +169,7 @@ def test_skid_parameters_are_read_from_the_autopilot():
     asked = {o.msg.param_id for o in out if o.msg.get_type() == "PARAM_REQUEST_READ"}
     assert {"RC1_MIN", "RC3_DZ", "MOT_THST_ASYM", "SYSID_MYGCS"} <= {a if isinstance(a, str) else a.decode() for a in asked}
     values = {"RCMAP_ROLL": 1, "RCMAP_THROTTLE": 3, "MOT_THST_ASYM": 2.0, "MOT_THST_EXPO": 0.0, "MOT_THR_MIN": 0,
-              "SYSID_MYGCS": 250, "RC1_MIN": 1100, "RC1_TRIM": 1500, "RC1_MAX": 1900, "RC1_DZ": 30,
+              "PILOT_STEER_TYPE": 0, "SYSID_MYGCS": 250, "RC1_MIN": 1100, "RC1_TRIM": 1500, "RC1_MAX": 1900, "RC1_DZ": 30,
               "RC3_MIN": 1100, "RC3_TRIM": 1500, "RC3_MAX": 1900, "RC3_DZ": 30}
     for name, v in values.items():
         c.on_message(wire(d.MAVLink_param_value_message(name.encode(), float(v), d.MAV_PARAM_TYPE_REAL32, 100, 0)), 0.0)

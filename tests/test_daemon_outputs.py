@@ -15,21 +15,29 @@ from usv_companion.mavlink import dialect as d
 
 
 def rover_motor_outputs(steer_pwm, thr_pwm, k: SkidProfile):
-    """Rover's MANUAL path for the two RC inputs, from sitl.mixer."""
-    st = mixer.rc_normalised(steer_pwm, k.rc_min, k.rc_trim, k.rc_max, k.rc_dead_zone)
-    th = mixer.rc_normalised(thr_pwm, k.rc_min, k.rc_trim, k.rc_max, k.rc_dead_zone)
-    s = abs(st) + abs(th)
-    if s > 1.0:
-        st, th = st / s, th / s
+    """Rover's MANUAL path for the two RC inputs (Mode::get_pilot_input by PILOT_STEER_TYPE,
+    the skid-steer scaling, the mix, MOT_THR_MIN/EXPO), from sitl.mixer, MOT_SLEWRATE 0."""
+    params = {"RCMAP_ROLL": 1, "RCMAP_THROTTLE": 3, "PILOT_STEER_TYPE": k.pilot_steer_type, "MOT_SLEWRATE": 0}
+    for ch in (1, 3):
+        params.update({f"RC{ch}_MIN": k.rc_min, f"RC{ch}_TRIM": k.rc_trim, f"RC{ch}_MAX": k.rc_max,
+                       f"RC{ch}_DZ": k.rc_dead_zone, f"RC{ch}_REVERSED": 0})
+    rover = mixer.RoverMixer(params.__getitem__)
+    st, th = rover.pilot({1: steer_pwm, 3: thr_pwm}.get, 0.02)
     left, right = mixer.skid_steer(st, th, k.thrust_asymmetry, 0.5)
     return (mixer.scaled_throttle(left, k.throttle_min_pct, k.thrust_expo),
             mixer.scaled_throttle(right, k.throttle_min_pct, k.thrust_expo))
 
 
+@pytest.mark.parametrize("steer_type", [0, 1, 2, 3])
 @pytest.mark.parametrize("k", [SkidProfile(), SkidProfile(thrust_asymmetry=2.0),
                                SkidProfile(thrust_expo=0.4, rc_dead_zone=30, rc_min=1100, rc_max=1900),
-                               SkidProfile(thrust_expo=-0.3, thrust_asymmetry=1.5)])
-def test_skid_profile_inverts_rovers_mixer(k):
+                               SkidProfile(thrust_expo=-0.3, thrust_asymmetry=1.5),
+                               SkidProfile(rc_dead_zone=30)])
+def test_skid_profile_inverts_rovers_mixer(k, steer_type):
+    """Every PILOT_STEER_TYPE, forward and astern (types 0 and 2 reverse the steering while the
+    throttle input is negative, 1 reads two paddles)."""
+    import dataclasses
+    k = dataclasses.replace(k, pilot_steer_type=steer_type)
     prof = make_profile(OutputConfig(profile="ardupilot_skid", skid=k), Vessel(), 1, 1)
     rng = np.random.default_rng(0)
     span = (k.rc_max - k.rc_trim - k.rc_dead_zone)
@@ -39,6 +47,9 @@ def test_skid_profile_inverts_rovers_mixer(k):
         left, right = rover_motor_outputs(ch[1], ch[3], k)
         # one microsecond of PWM is the resolution; the expo curve steepens it near zero
         tol = 2.5 / span if k.thrust_expo == 0 else 0.06
+        if steer_type != 1 and k.thrust_expo == 0:
+            # Rover reads these sticks in whole steps (1 % of throttle), times MOT_THST_ASYM astern
+            tol = 0.011 * k.thrust_asymmetry + 2.5 / span
         assert left == pytest.approx(port, abs=tol) and right == pytest.approx(stbd, abs=tol)
 
 
@@ -77,8 +88,28 @@ def test_passthrough_exact_and_guided_messages():
     (gv,) = make_profile(OutputConfig(profile="guided_velocity"), v, 1, 1).command(cmd, status, 1000)
     m = gv.msg
     assert m.coordinate_frame == d.MAV_FRAME_LOCAL_NED and (m.vx, m.vy) == pytest.approx((0.3, 0.4))
-    assert m.yaw == pytest.approx(math.atan2(0.4, 0.3))
     assert m.type_mask & d.POSITION_TARGET_TYPEMASK_X_IGNORE and not m.type_mask & d.POSITION_TARGET_TYPEMASK_VX_IGNORE
+    assert m.type_mask & d.POSITION_TARGET_TYPEMASK_YAW_IGNORE and m.type_mask & d.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+
+
+def test_guided_velocity_never_asks_rover_to_back_up():
+    """Issue 10: Rover drives astern when a velocity comes with a yaw (or yaw rate) and vx < 0
+    (GCS_MAVLink_Rover.cpp); the profile sends the velocity alone (Rover turns to it and drives
+    forward), and its stop is zero velocity with a zero turn rate (not astern, no turn)."""
+    prof = make_profile(OutputConfig(profile="guided_velocity"), Vessel(), 1, 1)
+    for heading in np.linspace(-math.pi, math.pi, 13):
+        vn, ve = 1.5 * math.cos(heading), 1.5 * math.sin(heading)
+        status = Status(t=1.0, mode="target", obstacle_id=None, direction=None, desired_vn=vn, desired_ve=ve,
+                        surge_force_n=0, yaw_moment_nm=0, s1=0, s2=0, saturated=False, distance_to_target_m=5.0)
+        (m,) = [o.msg for o in prof.command(ThrustCommand.zero(), status, 1000)]
+        yaw_used = not m.type_mask & d.POSITION_TARGET_TYPEMASK_YAW_IGNORE
+        rate_used = not m.type_mask & d.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+        assert not ((yaw_used or rate_used) and m.vx < 0), (heading, m.type_mask, m.vx)
+        assert (m.vx, m.vy) == pytest.approx((vn, ve)) and not yaw_used and not rate_used
+    (stop,) = [o.msg for o in prof.stop(0)]
+    assert (stop.vx, stop.vy, stop.yaw_rate) == (0.0, 0.0, 0.0)
+    assert stop.type_mask & d.POSITION_TARGET_TYPEMASK_YAW_IGNORE
+    assert not stop.type_mask & d.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
 
 
 def test_rc_pwm_clips_and_respects_the_dead_zone():

@@ -95,6 +95,14 @@ class Pilot:
         self._last = (cmd, status)
         return cmd, status
 
+    def set_applied(self, port_n: float, starboard_n: float) -> None:
+        """The propellers got other forces than the last step's command (an output stage
+        limited it): the estimator predicts the next pose with these, and the controller counts
+        the step as saturated (its integrators do not wind up on thrust that was not given)."""
+        _require_finite("applied thrust", port_n, starboard_n)
+        self._applied = forces_to_wrench(port_n, starboard_n, self.config.vessel.separation_m)
+        self._saturated = True
+
     def resume(self):
         """After a failsafe gap: restart the estimate from the next pose and clear the
         controller's integrators; the plan is kept (its ramps and blend restart at the next

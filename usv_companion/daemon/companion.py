@@ -94,7 +94,8 @@ class Companion:
             params.setdefault(self.profile.command_timeout_param, COMMAND_TIMEOUT_S)
         self.handshake = Handshake(link.target_system, link.target_component, streams, params,
                                    self.profile.autopilot_parameters(), self.log,
-                                   lambda: self.picture.origin is not None)
+                                   lambda: self.picture.origin is not None,
+                                   fallback=self.profile.configured_parameters())
         self.engagement = Engagement(self.profile.modes, safety.mode, safety.arm, link.target_system,
                                      link.target_component, link.system_id, link.component_id,
                                      self.log, self.counters)
@@ -434,6 +435,9 @@ class Companion:
         """Stream requests, home, parameters, and the mode and arming the mission asks for at
         start, retried until they take."""
         out = self.handshake.tick(wall)
+        fallback = self.handshake.take_fallback()
+        if fallback is not None:                 # the autopilot did not answer for some: the mission's values
+            out += self._calibrate(fallback)
         return out + self.engagement.tick(wall, self.autopilot, self.handshake.params_pending)
 
     def _on_param(self, msg) -> list[Outgoing]:
@@ -455,10 +459,15 @@ class Companion:
                 out.append(Outgoing(statustext(d.MAV_SEVERITY_WARNING, f"USV: {name} out of range; using {value:g}")))
         values = self.handshake.on_param_value(name, value)
         if values is not None:
-            for warning in self.profile.calibrate(values):
-                self.log.add("event", event="skid_params", warning=warning)
-                out.append(Outgoing(statustext(d.MAV_SEVERITY_WARNING, f"USV: {warning}")))
-            self.log.add("event", event="skid_params", values=dict(values))
+            out += self._calibrate(values)
+        return out
+
+    def _calibrate(self, values) -> list[Outgoing]:
+        out = []
+        for warning in self.profile.calibrate(values):
+            self.log.add("event", event="skid_params", warning=warning)
+            out.append(Outgoing(statustext(d.MAV_SEVERITY_WARNING, f"USV: {warning}")))
+        self.log.add("event", event="skid_params", values=dict(values))
         return out
 
     # --- helpers --------------------------------------------------------------------------

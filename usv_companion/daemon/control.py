@@ -16,7 +16,9 @@ propeller limits shrink in proportion, down to `MIN_THRUST_SCALE` of the mission
 boat overshoots less between late commands. `thrust_scale` says where it stands. The
 normalised propeller commands always come from the vessel's real thruster curve, so a lower
 limit means less thrust on every profile.
-The Pilot's vessel has its propeller limits scaled by `safety.max_thrust_fraction`.
+The Pilot's vessel has its propeller limits scaled by `safety.max_thrust_fraction`. With
+`output.max_command_rate_per_s` the command then passes the rate limit of `slew.CommandSlew`
+(the Pilot is told what was really commanded); a stop or restart starts it from zero.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from ..core.types import Pose, Status, ThrustCommand
 from ..core.vessel import ThrusterCurve
 from ..identify.excitation import ExcitationProgram
 from .mission import Mission
+from .slew import CommandSlew
 
 log = logging.getLogger(__name__)
 
@@ -97,6 +100,9 @@ class ControlStep:
         self.max_speed, self.max_yaw_rate = max_speed_mps, max_yaw_rate
         self.design_period_s = design_period_s or 1.0 / mission.link.stream_rate_hz
         self.last_t: Optional[float] = None
+        rate = mission.output.max_command_rate_per_s
+        #: the output stage's rate limit (None: unlimited; not for an open-loop program)
+        self.slew = None if rate is None or self.program else CommandSlew(rate, self.curve, self.design_period_s)
         self.interval_s = self.design_period_s
         self.thrust_scale = 1.0
         self._faster_since: Optional[float] = None
@@ -109,6 +115,8 @@ class ControlStep:
         else:
             self.pilot.resume()
         self.last_t = None
+        if self.slew is not None:
+            self.slew.reset()
 
     def announcements(self) -> list[str]:
         """What the excitation program has to say to the operator since the last call."""
@@ -146,8 +154,13 @@ class ControlStep:
             self.resume()
             return StepResult(None, refused="estimate ran away")
         c = self.curve                                  # commands of the real thruster curve
-        return StepResult(ThrustCommand(cmd.port_n, cmd.starboard_n, c.command(cmd.port_n),
-                                        c.command(cmd.starboard_n)), status)
+        cmd = ThrustCommand(cmd.port_n, cmd.starboard_n, c.command(cmd.port_n), c.command(cmd.starboard_n))
+        if self.slew is not None:
+            cmd, limited = self.slew.limit(t, cmd)
+            if limited:
+                self.counters["command_rate_limited"] += 1
+                self.pilot.set_applied(cmd.port_n, cmd.starboard_n)
+        return StepResult(cmd, status)
 
     def adapt(self) -> Optional[float]:
         """Slow down (or back up) to the control rate achieved; the new scale if it changed.

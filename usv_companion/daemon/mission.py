@@ -85,6 +85,7 @@ class SkidProfile:
     thrust_asymmetry: float = 1.0        # MOT_THST_ASYM
     thrust_expo: float = 0.0             # MOT_THST_EXPO
     throttle_min_pct: float = 0.0        # MOT_THR_MIN
+    pilot_steer_type: int = 0            # PILOT_STEER_TYPE (Rover's default 0)
     read_parameters: bool = True         # fetch the values above from the autopilot on connect
 
 
@@ -101,6 +102,8 @@ SKID = Record(SkidProfile, {
     "thrust_asymmetry": Num("[1, 10]", "", "MOT_THST_ASYM"),
     "thrust_expo": Num("[-1, 1]", "", "MOT_THST_EXPO"),
     "throttle_min_pct": Num("[0, 20]", "%", "MOT_THR_MIN"),
+    "pilot_steer_type": Int("[0, 3]", "PILOT_STEER_TYPE: 0 default and 2 reverse the steering while the throttle "
+                        "is negative, 1 two paddles, 3 unchanged"),
     "read_parameters": Flag("fetch the values above from the autopilot on connect"),
 }, checks=[Differ("steering_channel", "throttle_channel"), After("rc_trim", "rc_min"), After("rc_max", "rc_trim")])
 
@@ -129,7 +132,9 @@ class OutputConfig:
     gcs_system_id: int = 255             # Rover's SYSID_MYGCS: overrides come from this system
     skid: SkidProfile = field(default_factory=SkidProfile)
     passthrough: PassthroughProfile = field(default_factory=PassthroughProfile)
-    guided_autopilot: str = "ardupilot"  # or "px4" (OFFBOARD)
+    #: the output stage's rate limit on each propeller's normalised command (-1..1) per second
+    #: (None: none); it keeps planner switches from becoming full-scale steps
+    max_command_rate_per_s: Optional[float] = None
 
 
 OUTPUT = Record(OutputConfig, {
@@ -137,7 +142,9 @@ OUTPUT = Record(OutputConfig, {
     "gcs_system_id": Int(SYSTEM_ID, "system id RC overrides are sent with (Rover's SYSID_MYGCS; read from the vehicle)"),
     "skid": Sub(SKID, "Rover's skid-steer input path (`ardupilot_skid`)"),
     "passthrough": Sub(PASSTHROUGH, "one RC channel per propeller (`ardupilot_passthrough`)"),
-    "guided_autopilot": Choice(("ardupilot", "px4"), "`guided_velocity`: GUIDED (ArduPilot) or OFFBOARD (PX4)"),
+    "max_command_rate_per_s": Num("[0.5, 1000]", "1/s", "rate limit on each propeller's normalised command "
+                                  "(-1..1) per second, in the daemon's output stage (none: unlimited); e.g. 4 "
+                                  "takes 0.5 s from stop to full thrust", nullable=True),
 })
 
 

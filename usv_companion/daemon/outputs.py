@@ -1,15 +1,22 @@
 """Output profiles: a Pilot command as the messages one kind of autopilot acts on.
 
 - `ardupilot_skid`: RC_CHANNELS_OVERRIDE of the steering and throttle inputs in MANUAL, the
-  inverse of Rover's input path (RC scaling with dead zone, skid-steer mix left = throttle +
-  steering, right = throttle - steering, MOT_THST_ASYM on reverse, MOT_THR_MIN and
-  MOT_THST_EXPO), sent with the GCS system id Rover accepts overrides from (SYSID_MYGCS).
+  inverse of Rover's input path (RC scaling with dead zone, the PILOT_STEER_TYPE rule of
+  Mode::get_pilot_input, skid-steer mix left = throttle + steering, right = throttle -
+  steering, MOT_THST_ASYM on reverse, MOT_THR_MIN and MOT_THST_EXPO), sent with the GCS system
+  id Rover accepts overrides from (MAV_GCS_SYSID, SYSID_MYGCS before Rover 4.7).
 - `ardupilot_passthrough`: one RC channel per propeller (SERVOn_FUNCTION = RCINn).
 - `sitl_exact`: the bundled simulator's USV_EXACT_THRUST (newtons).
-- `guided_velocity`: planner only: the field's desired velocity and heading as
-  SET_POSITION_TARGET_LOCAL_NED (ArduPilot GUIDED, PX4 OFFBOARD); the autopilot tracks it.
+- `guided_velocity`: planner only: the field's desired velocity as SET_POSITION_TARGET_LOCAL_NED
+  with position, acceleration, yaw and yaw rate ignored (ArduPilot GUIDED); Rover then turns to
+  the vector's direction and drives forward at its length, in every direction. Velocity with a
+  yaw would make Rover back up whenever the north component is negative
+  (GCS_MAVLink_Rover.cpp, handle_set_position_target_local_ned). Stop is zero velocity with a
+  zero turn rate (no speed, no turn, not astern).
 
-Forces become normalised propeller commands through the vessel's thruster curve. Every profile
+Forces become normalised propeller commands through the vessel's thruster curve; the command
+may first pass the output stage's rate limit (`CommandSlew`, `output.max_command_rate_per_s`).
+Every profile
 also has `stop()` (zero thrust, still overriding) and `release()` (hand control back). The
 autopilot's own parameters reach a profile only through `calibrate()`.
 """
@@ -61,6 +68,23 @@ def inverse_skid_mix(left: float, right: float, asymmetry: float) -> tuple[float
     lp = left if left >= 0.0 else left / asym
     rp = right if right >= 0.0 else right / asym
     return (lp - rp) / 2.0, (lp + rp) / 2.0
+
+
+#: PILOT_STEER_TYPE (Rover/defines.h): 0 default and 2 reverse the steering input while the
+#: throttle input is negative, 1 reads the two inputs as left and right paddles, 3 passes both
+STEER_DEFAULT, STEER_TWO_PADDLES, STEER_DIR_REVERSED, STEER_DIR_UNCHANGED = 0, 1, 2, 3
+STEER_TYPES = (STEER_DEFAULT, STEER_TWO_PADDLES, STEER_DIR_REVERSED, STEER_DIR_UNCHANGED)
+THROTTLE_RANGE = 100         # Rover's throttle input is an integer percent (RC_Channel control_in)
+
+
+def rc_control_in(pwm: int, rc_min: int, rc_trim: int, rc_max: int, dead_zone: int, high: int) -> int:
+    """The integer input Rover reads from `pwm` on an angle channel of +-`high` (dead zone
+    around trim, truncated toward zero): its sign decides the PILOT_STEER_TYPE 0/2 reversal."""
+    if pwm > rc_trim + dead_zone and rc_max > rc_trim + dead_zone:
+        return int(high * (pwm - rc_trim - dead_zone) / (rc_max - rc_trim - dead_zone))
+    if pwm < rc_trim - dead_zone and rc_trim - dead_zone > rc_min:
+        return int(high * (pwm - rc_trim + dead_zone) / (rc_trim - dead_zone - rc_min))
+    return 0
 
 
 def rc_pwm(value: float, rc_min: int, rc_trim: int, rc_max: int, dead_zone: int = 0) -> int:
@@ -130,9 +154,10 @@ class Profile:
         return []
 
 
-#: Rover's mixer parameters the skid-steer profile inverts (plus RCn_MIN/TRIM/MAX/DZ and the
-#: GCS system id, SYSID_MYGCS up to Rover 4.6)
-SKID_PARAMS = ("RCMAP_ROLL", "RCMAP_THROTTLE", "MOT_THST_ASYM", "MOT_THST_EXPO", "MOT_THR_MIN", "SYSID_MYGCS")
+#: Rover's input and mixer parameters the skid-steer profile inverts (plus RCn_MIN/TRIM/MAX/DZ
+#: and the GCS system id: SYSID_MYGCS up to Rover 4.6, MAV_GCS_SYSID since; handshake.PARAM_ALIASES)
+SKID_PARAMS = ("RCMAP_ROLL", "RCMAP_THROTTLE", "MOT_THST_ASYM", "MOT_THST_EXPO", "MOT_THR_MIN",
+               "PILOT_STEER_TYPE", "SYSID_MYGCS")
 
 
 class SkidSteerProfile(Profile):
@@ -158,7 +183,8 @@ class SkidSteerProfile(Profile):
         k = self.cfg.skid
         out = {"RCMAP_ROLL": k.steering_channel, "RCMAP_THROTTLE": k.throttle_channel,
                "MOT_THST_ASYM": k.thrust_asymmetry, "MOT_THST_EXPO": k.thrust_expo,
-               "MOT_THR_MIN": k.throttle_min_pct, "SYSID_MYGCS": self.cfg.gcs_system_id}
+               "MOT_THR_MIN": k.throttle_min_pct, "PILOT_STEER_TYPE": k.pilot_steer_type,
+               "SYSID_MYGCS": self.cfg.gcs_system_id}
         for ch in (k.steering_channel, k.throttle_channel):
             out.update({f"RC{ch}_MIN": k.rc_min, f"RC{ch}_TRIM": k.rc_trim, f"RC{ch}_MAX": k.rc_max,
                         f"RC{ch}_DZ": k.rc_dead_zone})
@@ -177,7 +203,8 @@ class SkidSteerProfile(Profile):
             warnings.append(f"autopilot maps steering/throttle to {st}/{th}")
         self.skid = dataclasses.replace(k, steering_channel=st, throttle_channel=th,
                                         thrust_asymmetry=max(p["MOT_THST_ASYM"], 1.0),
-                                        thrust_expo=p["MOT_THST_EXPO"], throttle_min_pct=p["MOT_THR_MIN"])
+                                        thrust_expo=p["MOT_THST_EXPO"], throttle_min_pct=p["MOT_THR_MIN"],
+                                        pilot_steer_type=int(p["PILOT_STEER_TYPE"]))
         for ch in (k.steering_channel, k.throttle_channel):
             cal = (int(p[f"RC{ch}_MIN"]), int(p[f"RC{ch}_TRIM"]), int(p[f"RC{ch}_MAX"]), int(p[f"RC{ch}_DZ"]))
             if cal[0] < cal[1] < cal[2] and cal[1] - cal[0] > cal[3] and cal[2] - cal[1] > cal[3]:
@@ -187,18 +214,29 @@ class SkidSteerProfile(Profile):
         self.gcs_system_id = int(p["SYSID_MYGCS"])
         return warnings
 
-    def _pwm(self, channel: int, value: float) -> int:
+    def _cal(self, channel: int) -> tuple[int, int, int, int]:
         k = self.skid
-        lo, trim, hi, dz = self.calibration.get(channel, (k.rc_min, k.rc_trim, k.rc_max, k.rc_dead_zone))
-        return rc_pwm(value, lo, trim, hi, dz)
+        return self.calibration.get(channel, (k.rc_min, k.rc_trim, k.rc_max, k.rc_dead_zone))
+
+    def _pwm(self, channel: int, value: float) -> int:
+        return rc_pwm(value, *self._cal(channel))
 
     def channels(self, cmd: ThrustCommand) -> dict[int, int]:
+        """The two overrides whose reading by Rover (Mode::get_pilot_input for the vehicle's
+        PILOT_STEER_TYPE, then the skid-steer mix) gives the command's motor outputs."""
         k = self.skid
         left = inverse_thrust_scaling(cmd.port_cmd, k.throttle_min_pct, k.thrust_expo)
         right = inverse_thrust_scaling(cmd.starboard_cmd, k.throttle_min_pct, k.thrust_expo)
         steering, throttle = inverse_skid_mix(left, right, k.thrust_asymmetry)
-        return {k.steering_channel: self._pwm(k.steering_channel, steering),
-                k.throttle_channel: self._pwm(k.throttle_channel, throttle)}
+        st_ch, th_ch = k.steering_channel, k.throttle_channel
+        if k.pilot_steer_type == STEER_TWO_PADDLES:
+            # throttle = (L + R) / 2, steering = (L - R) / 2: the paddles are the mix's sides
+            return {st_ch: self._pwm(st_ch, steering + throttle), th_ch: self._pwm(th_ch, throttle - steering)}
+        th_pwm = self._pwm(th_ch, throttle)
+        if k.pilot_steer_type != STEER_DIR_UNCHANGED and \
+                rc_control_in(th_pwm, *self._cal(th_ch), THROTTLE_RANGE) < 0:
+            steering = -steering             # Rover negates it again while its throttle input < 0
+        return {st_ch: self._pwm(st_ch, steering), th_ch: th_pwm}
 
     def command(self, cmd, status, time_boot_ms):
         self.sent_channels = self.channels(cmd)
@@ -244,26 +282,29 @@ class ExactProfile(Profile):
                                                             d.USV_THRUST_FLAGS_STOP, 0.0, 0.0))]
 
 
-#: velocity + yaw: ignore position, acceleration and yaw rate
-_VEL_YAW = (d.POSITION_TARGET_TYPEMASK_X_IGNORE | d.POSITION_TARGET_TYPEMASK_Y_IGNORE
-            | d.POSITION_TARGET_TYPEMASK_Z_IGNORE | d.POSITION_TARGET_TYPEMASK_AX_IGNORE
-            | d.POSITION_TARGET_TYPEMASK_AY_IGNORE | d.POSITION_TARGET_TYPEMASK_AZ_IGNORE
-            | d.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE)
+_IGNORE_POS_ACC = (d.POSITION_TARGET_TYPEMASK_X_IGNORE | d.POSITION_TARGET_TYPEMASK_Y_IGNORE
+                   | d.POSITION_TARGET_TYPEMASK_Z_IGNORE | d.POSITION_TARGET_TYPEMASK_AX_IGNORE
+                   | d.POSITION_TARGET_TYPEMASK_AY_IGNORE | d.POSITION_TARGET_TYPEMASK_AZ_IGNORE)
+#: velocity only: Rover heads along the vector at its length, forward (yaw and yaw rate ignored)
+GUIDED_VELOCITY_MASK = (_IGNORE_POS_ACC | d.POSITION_TARGET_TYPEMASK_YAW_IGNORE
+                        | d.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE)
+#: stop: zero velocity and zero turn rate (yaw ignored): no speed and no turn
+GUIDED_STOP_MASK = _IGNORE_POS_ACC | d.POSITION_TARGET_TYPEMASK_YAW_IGNORE
+#: below this desired speed (m/s) the target is a stop (the vector's direction means nothing)
+GUIDED_MIN_SPEED_MPS = 0.02
 
 
 class GuidedVelocityProfile(Profile):
     name = "guided_velocity"
 
     def _target(self, time_boot_ms: int, vn: float, ve: float):
-        mask = _VEL_YAW
-        yaw = 0.0
-        if math.hypot(vn, ve) > 0.02:
-            yaw = math.atan2(ve, vn)
+        if math.hypot(vn, ve) > GUIDED_MIN_SPEED_MPS:
+            mask = GUIDED_VELOCITY_MASK
         else:
-            mask |= d.POSITION_TARGET_TYPEMASK_YAW_IGNORE
+            mask, vn, ve = GUIDED_STOP_MASK, 0.0, 0.0
         return d.MAVLink_set_position_target_local_ned_message(
             time_boot_ms & 0xFFFFFFFF, self.ts, self.tc, d.MAV_FRAME_LOCAL_NED, mask,
-            0.0, 0.0, 0.0, vn, ve, 0.0, 0.0, 0.0, 0.0, yaw, 0.0)
+            0.0, 0.0, 0.0, vn, ve, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
     def command(self, cmd, status, time_boot_ms):
         if status is None:

@@ -177,6 +177,7 @@ AUTOPILOT_PARAM_RANGES: dict[str, ParamRange] = {
     r"MOT_THST_EXPO": ParamRange(-1.0, 1.0),
     r"MOT_THR_MIN": ParamRange(0.0, 20.0),
     r"SYSID_MYGCS|MAV_GCS_SYSID": ParamRange(1, 255, True),
+    r"PILOT_STEER_TYPE": ParamRange(0, 3, True),
     r"RC_OVERRIDE_TIME": ParamRange(-1.0, 120.0),
 }
 
