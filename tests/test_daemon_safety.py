@@ -190,6 +190,8 @@ def engaged_companion(profile="sitl_exact"):
     c = make(profile, arm=True, mode="MANUAL")
     ready(c, armed=False, mode=HOLD)
     c.on_message(param("RC_OVERRIDE_TIME", 0.5), 0.0)
+    for name, value in c.profile.configured_parameters().items():   # the skid profile's reads
+        c.on_message(param(name, value), 0.0)
     out = run_ticks(c, 0.0, 3.0, armed=False, mode=HOLD)
     assert commands(out, d.MAV_CMD_DO_SET_MODE)                # the configured start: MANUAL ...
     out = run_ticks(c, 3.0, 2.0, armed=False, mode=MANUAL)

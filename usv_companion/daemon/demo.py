@@ -80,7 +80,8 @@ def stop_process(proc: subprocess.Popen, timeout: float = 10.0):
 def run_demo(scenario_path: Path, out_dir: Path, speedup: float = 5.0, lockstep: bool = False,
              profile: str = "sitl_exact", timeout_factor: float = 2.0, after_catch_s: float = 3.0,
              quiet: bool = False, plot: bool = True, port: Optional[int] = None,
-             sitl_args: tuple[str, ...] = ()) -> tuple[int, dict]:
+             sitl_args: tuple[str, ...] = (), mission_edit=None) -> tuple[int, dict]:
+    """`mission_edit`: a function that changes the derived Mission (tests, measurements)."""
     scenario = load_scenario(scenario_path)
     out_dir.mkdir(parents=True, exist_ok=True)
     port = port or free_udp_port()
@@ -88,6 +89,8 @@ def run_demo(scenario_path: Path, out_dir: Path, speedup: float = 5.0, lockstep:
     limit = scenario.simulation.duration_s * timeout_factor
     sitl = start_sitl(Path(scenario.source), port, truth_path, speedup, lockstep, limit + 5.0, sitl_args)
     mission = mission_for(scenario, f"udpin:127.0.0.1:{port}", profile, str(out_dir))
+    if mission_edit is not None:
+        mission = mission_edit(mission)
     runner = Runner(mission)
     t_wall0 = time.monotonic()
     wall_limit = 60.0 + 4.0 * limit / (1.0 if lockstep else max(speedup, 1.0))   # a stuck run ends
