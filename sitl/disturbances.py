@@ -19,6 +19,25 @@ import numpy as np
 from .config import Current, Waves, Wind
 
 
+class BufferedNormals:
+    """`rng.standard_normal()` drawn in blocks: the same sequence (a Generator fills an array
+    with the draws it would make one at a time), without a numpy call per draw. Only for a
+    generator nothing else draws from afterwards."""
+
+    def __init__(self, rng: np.random.Generator, block: int = 1024):
+        self.rng, self.block = rng, block
+        self._buf: list[float] = []
+        self._i = 0
+
+    def standard_normal(self) -> float:
+        i = self._i
+        if i >= len(self._buf):
+            self._buf = self.rng.standard_normal(self.block).tolist()
+            i = 0
+        self._i = i + 1
+        return self._buf[i]
+
+
 class GaussMarkov:
     """Exact discretisation of dx = -x/tau dt + sigma*sqrt(2/tau) dW (stationary std sigma)."""
 
@@ -60,6 +79,10 @@ class Disturbances:
         self.gust = 0.0
         self._wind_ned = (0.0, 0.0)
         self._ned = (0.0, 0.0)
+        # from here on only the processes draw from rng (three normals a step, in order)
+        normals = BufferedNormals(rng)
+        for gm in (*self._cur, self._gust):
+            gm.rng = normals
 
     def set_current_variation(self, sigma: float):
         for gm in self._cur:

@@ -38,6 +38,14 @@ class World:
                                    self.vessel.beam_m, scenario.simulation.catch_radius_m,
                                    cfg.truth_decimation_s)
         self._failure_logged = False
+        # static obstacles (no velocity, turn rate or arc) are the same at every time: built once
+        static = not scenario.course_rates or not any(scenario.course_rates)
+        static = static and all(ob.vn == 0.0 and ob.ve == 0.0 and ob.turn_rate == 0.0
+                                for ob in scenario.obstacles)
+        self._static_obstacles = list(scenario.obstacles_at(0.0)) if static else None
+        tm = scenario.target
+        self._fixed_target = (tm.north, tm.east) if not tm.waypoints and tm.vn == 0.0 and tm.ve == 0.0 \
+            else None
         self._observe()
 
     @property
@@ -45,6 +53,8 @@ class World:
         return self.t_us * 1e-6
 
     def obstacles(self) -> list[EllipseObstacle]:
+        if self._static_obstacles is not None:
+            return list(self._static_obstacles)
         return self.scenario.obstacles_at(self.t)
 
     def target(self) -> TargetState:
@@ -66,17 +76,30 @@ class World:
         """One control period with the given propeller force demands held constant."""
         self.port_cmd_n, self.stbd_cmd_n = port_cmd_n, stbd_cmd_n
         dt = self.dt_us * 1e-6
+        plant, dist, isfinite = self.plant, self.dist, math.isfinite
+        last = self.steps_per_period - 1
+        scheduled_failure = self.schedule.f.propeller_failure is not None
         for k in range(self.steps_per_period):
-            self._apply_failures()
-            self.dist.step(dt)
-            force = self.dist.body_force(self.plant.state[2])
-            self.plant.step(dt, port_cmd_n, stbd_cmd_n, force, self.dist.current())
+            if scheduled_failure or self.failed_param:
+                self._apply_failures()
+            else:
+                plant.port_failed = plant.starboard_failed = False
+            dist.step(dt)
+            force = dist.body_force(plant.state[2])
+            plant.step(dt, port_cmd_n, stbd_cmd_n, force, dist.current())
             self.t_us += self.dt_us
-            if not all(math.isfinite(v) for v in self.plant.state):
+            x = plant.state
+            if not (isfinite(x[0]) and isfinite(x[1]) and isfinite(x[2]) and isfinite(x[3])
+                    and isfinite(x[4]) and isfinite(x[5])):
                 raise FloatingPointError(f"plant state became non-finite at t={self.t:.3f}s")
-            self._observe(clearance=k == self.steps_per_period - 1)
+            self._observe(clearance=k == last)
 
     def _observe(self, clearance: bool = True):
-        tg = self.target()
+        if self._fixed_target is not None:
+            target = self._fixed_target
+        else:
+            tg = self.target()
+            target = (tg.north, tg.east)
+        obstacles = self._static_obstacles if self._static_obstacles is not None else self.obstacles()
         self.truth.observe(self.t_us, self.plant.state, self.plant.port_n, self.plant.starboard_n,
-                           self.obstacles(), (tg.north, tg.east), clearance)
+                           obstacles, target, clearance)
