@@ -11,7 +11,9 @@ client API (recv_match, message hooks, ...), and patches nothing globally.
 
 from __future__ import annotations
 
+import binascii
 import os
+import struct
 
 from . import usv as dialect
 from .transport import load_signing_key, signing_key
@@ -49,6 +51,39 @@ class _X25CrcC:
 
 if getattr(dialect, "mcrf4xx", None) is None:
     dialect.x25crc = _X25CrcC
+
+
+_HEADER_V2 = struct.Struct("<BBBBBBBHB")
+_CRC = struct.Struct("<H")
+_generated_pack = dialect.MAVLink_message._pack
+
+
+def _pack_v2(self, mav, crc_extra: int, payload: bytes, force_mavlink1: bool = False) -> bytes:
+    """`MAVLink_message._pack` for MAVLink 2 with the same frame and the same attributes set
+    (`_payload`, `_header`, `_msgbuf`, `_crc`), without its per-byte Python loops: trailing
+    zeros stripped by `rstrip`, the header packed by one precompiled struct, the CRC by
+    `binascii.crc_hqx` in one pass (the SITL packs hundreds of frames per simulated second)."""
+    if force_mavlink1 or dialect.WIRE_PROTOCOL_VERSION != "2.0":
+        return _generated_pack(self, mav, crc_extra, payload, force_mavlink1)
+    body = payload.rstrip(b"\0") or payload[:1]
+    self._payload = body
+    signed = mav.signing.sign_outgoing
+    msg_id = self._header.msgId
+    self._header = h = dialect.MAVLink_header(msg_id, 1 if signed else 0, 0, len(body), mav.seq,
+                                              mav.srcSystem, mav.srcComponent)
+    head = _HEADER_V2.pack(253, h.mlen, h.incompat_flags, 0, h.seq, h.srcSystem, h.srcComponent,
+                           msg_id & 0xFFFF, msg_id >> 16)
+    rev = _X25CrcC._REV8
+    crc = binascii.crc_hqx((head[1:] + body + bytes((crc_extra,))).translate(rev), 0xFFFF)
+    crc = (rev[crc & 0xFF] << 8) | rev[crc >> 8]
+    self._crc = crc
+    self._msgbuf = bytearray(head + body + _CRC.pack(crc))
+    if signed:
+        self.sign_packet(mav)
+    return bytes(self._msgbuf)
+
+
+dialect.MAVLink_message._pack = _pack_v2
 
 
 def connect(device: str, source_system: int = 255, source_component: int = 190, **kwargs):
