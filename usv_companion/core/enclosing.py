@@ -9,6 +9,7 @@ obstacle tracks and the camera tracker use the same minimum-volume enclosing ell
 from __future__ import annotations
 
 import math
+from typing import Optional
 
 import numpy as np
 
@@ -195,12 +196,16 @@ def enclose_ellipses(members: list[EllipseObstacle], samples: int = 48, tol: flo
                            float(np.mean([ob.ve for ob in members])), 0.0)
 
 
-def touching_groups(obs: list[EllipseObstacle], margin: float = 0.0) -> list[list[int]]:
+def touching_groups(obs: list[EllipseObstacle], margin: float = 0.0,
+                    pair_cache: Optional[dict] = None) -> list[list[int]]:
     """Indices of `obs` grouped into connected components of the `overlaps` relation.
 
     Sweep and prune: sorted by north, a pair is tested exactly only when the bounding circles
     (radius a + margin) of the two meet, so n scattered obstacles cost O(n log n) and the exact
-    test runs only for near pairs."""
+    test runs only for near pairs. `pair_cache`, if given, maps (ellipse, ellipse) to the
+    outcome of the exact test: pairs found in it are not tested again, and it is refilled with
+    the pairs tested in this call (a caller that passes the same dict every step retests only
+    the pairs that moved)."""
     n = len(obs)
     parent = list(range(n))
 
@@ -210,6 +215,8 @@ def touching_groups(obs: list[EllipseObstacle], margin: float = 0.0) -> list[lis
             i = parent[i]
         return i
 
+    previous = pair_cache if pair_cache is not None else {}
+    tested: dict = {}
     order = sorted(range(n), key=lambda i: obs[i].north - obs[i].a)
     reach = [ob.a + margin for ob in obs]
     active: list[int] = []
@@ -221,9 +228,18 @@ def touching_groups(obs: list[EllipseObstacle], margin: float = 0.0) -> list[lis
             oj = obs[j]
             r = reach[i] + reach[j]
             dn, de = oi.north - oj.north, oi.east - oj.east
-            if dn * dn + de * de <= r * r and root(i) != root(j) and overlaps(oi, oj, margin):
-                parent[root(j)] = root(i)
+            if dn * dn + de * de <= r * r and root(i) != root(j):
+                key = (oi, oj)
+                hit = previous.get(key)
+                if hit is None:
+                    hit = overlaps(oi, oj, margin)
+                tested[key] = hit
+                if hit:
+                    parent[root(j)] = root(i)
         active.append(i)
+    if pair_cache is not None:
+        pair_cache.clear()
+        pair_cache.update(tested)
     groups: dict[int, list[int]] = {}
     for i in range(n):
         groups.setdefault(root(i), []).append(i)

@@ -94,6 +94,12 @@ class ObstacleTracks:
         self._next = {UNKEYED_IDS: UNKEYED_IDS[0], AIS_IDS: AIS_IDS[0], CONFLICT_IDS: CONFLICT_IDS[0]}
         self.counters = {"created": 0, "updated": 0, "expired": 0, "removed": 0, "merged": 0,
                          "stale": 0, "id_conflicts": 0}
+        # `active`'s memory of the last call: pair tests, groups and enclosures are reused
+        # while the ellipses involved are exactly equal (static or unchanged tracks)
+        self._pairs: dict = {}
+        self._last_obs: Optional[list[EllipseObstacle]] = None
+        self._last_groups: list[list[int]] = []
+        self._enclosures: dict = {}
 
     def __len__(self) -> int:
         return len(self._tracks)
@@ -176,13 +182,23 @@ class ObstacleTracks:
         turn rate. Sorted by id.
         """
         obs = self.extrapolated(t)
+        if obs != self._last_obs:                   # the same tracks at the same place: same groups
+            self._last_groups = touching_groups(obs, self.merge_margin_m, self._pairs)
+            self._last_obs = obs
         out = []
-        for group in touching_groups(obs, self.merge_margin_m):
+        enclosures = {}
+        for group in self._last_groups:
             if len(group) == 1:
                 out.append(obs[group[0]])
             else:
-                out.append(enclose_ellipses([obs[i] for i in group]))
+                members = tuple(obs[i] for i in group)
+                enc = self._enclosures.get(members)     # exactly these members: the same ellipse
+                if enc is None:
+                    enc = enclose_ellipses(list(members))
+                enclosures[members] = enc
+                out.append(enc)
                 self.counters["merged"] += 1
+        self._enclosures = enclosures
         return sorted(out, key=lambda ob: ob.id)
 
     # --- internals ---------------------------------------------------------------------------
