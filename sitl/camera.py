@@ -28,8 +28,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Optional, Sequence
 
-import cv2
 import numpy as np
+
+from usv_companion.extras import require
+
+cv2 = require("cv2", "the SITL's overhead camera (usv-sitl --camera, sitl.camera)")
 
 from usv_companion.config import ConfigError, Section
 from usv_companion.core.types import EllipseObstacle, Pose, TargetState

@@ -10,8 +10,9 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
-import matplotlib
+from .extras import require
 
+matplotlib = require("matplotlib", "plotting (--plot, the demo's figure, usv-companion plot)")
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.patches import Ellipse  # noqa: E402

@@ -9,7 +9,8 @@ from .flightlog import FlightLog, manoeuvre_of
 
 
 def _plt():
-    import matplotlib
+    from ..extras import require
+    matplotlib = require("matplotlib", "identification figures")
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     return plt
