@@ -8,20 +8,24 @@ simulator's real-time factor on the paper's case 1. Prints figures; asserts noth
 from __future__ import annotations
 
 import argparse
+import json
 import math
+import sys
 import statistics
 import time
 from pathlib import Path
 
 import numpy as np
 
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
 from usv_companion.config import load_scenario
 from usv_companion.core.obstacles import ObstacleSet
 from usv_companion.core.pilot import Pilot, PilotConfig
 from usv_companion.core.types import EllipseObstacle, Pose, TargetState
 from usv_companion.simulation.offline import simulate
-
-ROOT = Path(__file__).resolve().parent.parent
+from usv_companion.simulation.plant import plant_for
 
 
 def obstacle_field(n: int, rng: np.random.Generator) -> list[EllipseObstacle]:
@@ -59,16 +63,32 @@ def bench_step(n_obstacles: int, steps: int) -> tuple[float, float]:
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--obstacles", type=int, nargs="*", default=[4, 50, 500, 5000])
+    ap.add_argument("--json", help="write the figures here")
     args = ap.parse_args()
+    figures = {}
     print("Pilot.step latency (static obstacles, 100 Hz poses)")
-    for n in (4, 50, 500, 5000):
-        med, p99 = bench_step(n, args.steps if n < 5000 else max(args.steps // 4, 200))
+    for n in args.obstacles:
+        med, p99 = bench_step(n, args.steps if n < 500 else max(args.steps // (20 if n >= 5000 else 4), 100))
         print(f"  {n:5d} obstacles: median {med:8.1f} us   p99 {p99:8.1f} us")
+        figures[f"step_{n}_median_us"], figures[f"step_{n}_p99_us"] = med, p99
     scenario = load_scenario(ROOT / "config" / "scenarios" / "paper_sim_case1.yaml")
+    plant = plant_for(scenario)
+    reps, best = 20000, float("inf")
+    for _ in range(5):
+        t0 = time.perf_counter()
+        for _ in range(reps):
+            plant.step(0.01, 1.0, 0.8)
+        best = min(best, (time.perf_counter() - t0) / reps * 1e6)
+    print(f"plant step alone (RK4, 3-DOF): {best:.2f} us")
+    figures["plant_step_us"] = best
     simulate(scenario, keep_log=False)                      # warm-up
     m = simulate(scenario, keep_log=False).metrics
     print(f"simulate paper_sim_case1: {m['sim_time_s']:.1f} s simulated in {m['wall_time_s']:.3f} s "
           f"wall = {m['real_time_factor']:.0f}x real time")
+    figures["simulate_case1_rtf"] = m["real_time_factor"]
+    if args.json:
+        Path(args.json).write_text(json.dumps(figures, indent=1))
 
 
 if __name__ == "__main__":

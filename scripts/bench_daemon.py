@@ -9,7 +9,10 @@ rate, and its resident memory. Prints figures; asserts nothing.
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import resource
+import subprocess
 import statistics
 import sys
 import tempfile
@@ -27,12 +30,63 @@ from usv_companion.mavlink.transport import free_udp_port  # noqa: E402
 from usv_companion.daemon.runner import Runner  # noqa: E402
 
 
+RSS_CHILD = """
+import resource, sys, tempfile
+sys.path.insert(0, sys.argv[1])
+import numpy as np
+from usv_companion.daemon.mission import load_mission
+from usv_companion.daemon.runner import Runner
+mission = load_mission(sys.argv[2])
+runner = Runner(mission, log_dir=tempfile.mkdtemp(prefix="bench-rss-"))
+if runner.camera is not None:                   # the tracker at work on 640x480 frames
+    frame = np.random.default_rng(0).integers(0, 255, (480, 640, 3), dtype=np.uint8)
+    for k in range(30):
+        runner.camera.tracker.process(frame, 0.05 * k)
+mods = sorted(m for m in ("cv2", "matplotlib") if m in sys.modules)
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, ",".join(mods) or "-")
+"""
+
+
+def rss_of_run(mission: Path, compiled: bool = True) -> tuple[float, str]:
+    """Peak resident memory (MB) of a process that loads `mission` and builds the daemon's
+    Runner (and, for a camera mission, runs its tracker on 30 frames), and the optional modules
+    it imported. `compiled=False` hides the bytecode cache (as PYTHONDONTWRITEBYTECODE on a
+    fresh checkout does): every module, the 1.8 MB MAVLink dialect among them, is compiled in
+    memory."""
+    env = dict(os.environ)
+    if not compiled:
+        env["PYTHONPYCACHEPREFIX"] = tempfile.mkdtemp(prefix="bench-nopyc-")
+        env["PYTHONDONTWRITEBYTECODE"] = "1"
+    out = subprocess.run([sys.executable, "-c", RSS_CHILD, str(ROOT), str(mission)], env=env,
+                         capture_output=True, text=True, check=True).stdout.split()
+    return float(out[0]), out[1]
+
+
+def memory(figures: dict) -> None:
+    subprocess.run([sys.executable, "-m", "compileall", "-q", str(ROOT / "usv_companion"), str(ROOT / "sitl")],
+                   check=False, capture_output=True)
+    for key, mission in (("rss_run_mb", "sitl_paper_case1.yaml"), ("rss_run_camera_mb", "sitl_pool_camera.yaml")):
+        mb, mods = rss_of_run(ROOT / "config/missions" / mission)
+        raw, _ = rss_of_run(ROOT / "config/missions" / mission, compiled=False)
+        figures[key], figures[key + "_no_pyc"] = mb, raw
+        print(f"  run --config {mission}: peak RSS {mb:.0f} MB ({raw:.0f} MB without a bytecode cache); "
+              f"optional modules imported: {mods}")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", help="write the figures here")
+    ap.add_argument("--memory-only", action="store_true", help="only the memory of `run` with and without a camera")
     ap.add_argument("--seconds", type=float, default=30.0)
     ap.add_argument("--rate", type=float, default=50.0, help="pose rate (Hz)")
     ap.add_argument("--profile", default="sitl_exact")
     args = ap.parse_args()
+    figures: dict = {}
+    if args.memory_only:
+        memory(figures)
+        if args.json:
+            Path(args.json).write_text(json.dumps(figures, indent=1))
+        return
     tmp = Path(tempfile.mkdtemp(prefix="bench-daemon-"))
     doc = yaml.safe_load((ROOT / "config/scenarios/paper_sim_case1.yaml").read_text())
     doc["vessel"] = str((ROOT / "config/scenarios" / doc["vessel"]).resolve())
@@ -66,6 +120,12 @@ def main():
               f"p99 {lat[int(0.99 * (len(lat) - 1))]:.0f} us, max {lat[-1]:.0f} us")
     print(f"  CPU: {100 * cpu / wall:.1f} % of one core")
     print(f"  resident memory (peak): {r1.ru_maxrss / 1024:.0f} MB")
+    figures.update(daemon_p50_us=statistics.median(lat) if lat else None,
+                   daemon_p99_us=lat[int(0.99 * (len(lat) - 1))] if lat else None,
+                   daemon_cpu_pct=100 * cpu / wall, daemon_rss_mb=r1.ru_maxrss / 1024)
+    memory(figures)
+    if args.json:
+        Path(args.json).write_text(json.dumps(figures, indent=1))
 
 
 if __name__ == "__main__":

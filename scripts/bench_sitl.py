@@ -82,7 +82,9 @@ def main() -> int:
     ap.add_argument("scenarios", nargs="*", default=[str(ROOT / "config/scenarios/paper_sim_case1.yaml"),
                                                      str(ROOT / "config/scenarios/paper_experiment.yaml")])
     ap.add_argument("--seconds", type=float, default=30.0, help="simulated seconds per run")
+    ap.add_argument("--json", help="write the figures of the first scenario here")
     args = ap.parse_args()
+    figures: dict = {}
     import sys
     sys.path.insert(0, str(ROOT))
     for s in args.scenarios:
@@ -95,10 +97,16 @@ def main() -> int:
               f"pose streams {cfg.pose_hz:g} Hz")
         sps, rtf = headless(path, args.seconds, disturbed=False)
         print(f"  headless, calm:          {sps:10.0f} plant steps/s   real-time factor {rtf:7.1f}x")
+        figures.setdefault("sitl_calm_rtf", rtf)
+        figures.setdefault("sitl_calm_steps_per_s", sps)
         sps, rtf = headless(path, args.seconds, disturbed=True)
         print(f"  headless, disturbances:  {sps:10.0f} plant steps/s   real-time factor {rtf:7.1f}x")
         rtf, sent, rate = with_streams(path, args.seconds)
         print(f"  all streams over UDP:    real-time factor {rtf:7.1f}x   ({sent} packets, {rate:.0f} packets/s)")
+        figures.setdefault("sitl_udp_rtf", rtf)
+    if args.json:
+        import json
+        Path(args.json).write_text(json.dumps(figures, indent=1))
     return 0
 
 

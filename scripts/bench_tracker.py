@@ -61,6 +61,7 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--aruco", action="store_true", help="locate the vessel by its ArUco tag")
     ap.add_argument("--profile", action="store_true", help="print a cProfile of the 640x480 run")
+    ap.add_argument("--json", help="write the figures here")
     args = ap.parse_args(argv)
     cv2.setNumThreads(1)
     scenario = load_scenario(ROOT / "config" / "scenarios" / "paper_experiment.yaml")
@@ -71,18 +72,24 @@ def main(argv=None) -> int:
     variants = [("default", config),
                 ("obstacles every 3rd frame", dataclasses.replace(
                     config, obstacles=dataclasses.replace(config.obstacles, every_n_frames=3)))]
+    figures = {}
     for w, h in ((640, 480), (1280, 720)):
         cal, seq = frames(scenario, w, h, args.frames, args.aruco)
         for name, cfg in variants:
             fps, ok = bench(cal, seq, cfg, args.repeat)
             print(f"{w}x{h} {name:26s}: {fps:7.1f} frames/s ({1000.0 / fps:5.2f} ms/frame), "
                   f"pose in {ok}/{args.repeat * len(seq)} frames")
+            if name == "default":
+                figures[f"tracker_{w}x{h}_fps"] = fps
         if args.profile and w == 640:
             prof = cProfile.Profile()
             prof.enable()
             bench(cal, seq, config, 1)
             prof.disable()
             pstats.Stats(prof).sort_stats("cumulative").print_stats(18)
+    if args.json:
+        import json
+        Path(args.json).write_text(json.dumps(figures, indent=1))
     return 0
 
 
