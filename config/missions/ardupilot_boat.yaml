@@ -21,7 +21,7 @@ inputs:
   chart:
     - {id: 1, north_m: 20.0, east_m: 5.0, semi_major_m: 4.0, semi_minor_m: 2.0, orientation_deg: 30.0}
   obstacle_expiry_s: 3.0
-  merge_touching: true
+  merge_touching: false         # the planner merges touching ellipses (planner.merge_touching)
 output:
   profile: ardupilot_skid
   gcs_system_id: 255            # SYSID_MYGCS

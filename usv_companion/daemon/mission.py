@@ -212,7 +212,7 @@ class InputConfig:
     obstacles: tuple[str, ...] = ("ellipse",)
     chart: tuple[EllipseObstacle, ...] = ()
     obstacle_expiry_s: float = 3.0
-    merge_touching: bool = True
+    merge_touching: bool = False      # the safe planner merges its planning ellipses itself
     camera: Optional[dict] = None                    # raw `camera:` section (docs/camera.md)
 
 
@@ -252,7 +252,10 @@ INPUTS = Record(InputConfig, {
                        + ", ".join(f"`{s}`" for s in OBSTACLE_SOURCES), max_len=len(OBSTACLE_SOURCES)),
     "chart": Items(OBSTACLES.item, "static obstacles, as a scenario's `obstacles`", max_len=1000, unique="id"),
     "obstacle_expiry_s": Num("[0.01, 3600]", "s", "a track not reported for this long is dropped"),
-    "merge_touching": Flag("ellipses closer than twice the inflation become one enclosing ellipse (Sec. 2.3)"),
+    "merge_touching": Flag("the tracks themselves are merged before the planner: ellipses closer than twice the "
+                           "inflation become one enclosing ellipse (Sec. 2.3 literally). Off by default: the safe "
+                           "planner merges its planning ellipses (`planner.merge_touching`), and not while the "
+                           "vessel or the target is inside the enclosure"),
     "camera": Raw("the camera tracker (docs/camera.md); checked when the daemon starts it"),
 }, checks=[Check("{0} `system` needs {1}, `mission` needs {2}; a `camera` source needs {3}",
                  ("target", "target_system", "target_motion", "camera"), _sources)], make=_inputs)
