@@ -20,6 +20,7 @@ sys.path.insert(0, str(ROOT))
 from usv_companion.cli import main as cli  # noqa: E402
 from usv_companion.daemon.demo import free_udp_port, start_sitl, stop_process  # noqa: E402
 from usv_companion.daemon.mission import load_mission  # noqa: E402
+from usv_companion.config.profiles import PROPELLER_PROFILES  # noqa: E402
 from usv_companion.daemon.runner import Runner  # noqa: E402
 
 
@@ -66,7 +67,7 @@ def main(argv=None) -> int:
     ap.add_argument("--guess", help="the vessel file the plan and fit start from (default: the vessel); "
                                     "'auto': the vessel's model scaled as a user's first guess might be")
     ap.add_argument("--rate", type=float, default=50.0)
-    ap.add_argument("--profile", default="sitl_exact", choices=("sitl_exact", "ardupilot_skid", "ardupilot_passthrough"))
+    ap.add_argument("--profile", default="sitl_exact", choices=PROPELLER_PROFILES)
     ap.add_argument("--fence", help="passed to identify plan")
     a = ap.parse_args(argv)
     out = Path(a.out)

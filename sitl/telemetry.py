@@ -262,8 +262,9 @@ STREAMS: dict[int, tuple[Builder, str]] = {
     d.MAVLINK_MSG_ID_AUTOPILOT_VERSION: (autopilot_version, "AUTOPILOT_VERSION"),
 }
 
-POSE_IDS = (d.MAVLINK_MSG_ID_ATTITUDE, d.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
-            d.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, d.MAVLINK_MSG_ID_ODOMETRY)
+#: every pose source's messages, streamed at the pose rate (ATTITUDE, LOCAL_POSITION_NED,
+#: GLOBAL_POSITION_INT, ODOMETRY)
+POSE_IDS = mm.pose_message_ids("camera", "local_position", "global_position", "odometry")
 
 
 def default_rates(cfg) -> dict[int, float]:

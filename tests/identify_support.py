@@ -13,7 +13,7 @@ import json
 import math
 from pathlib import Path
 
-from conftest import VESSELS
+from helpers import VESSELS
 from usv_companion.config import load_vessel
 from usv_companion.daemon.logs import TlogWriter
 from usv_companion.identify.flight import default_conditions, fly_plan

@@ -5,20 +5,13 @@ MAVLink. Judged by the SITL's ground truth. Real time (an IP camera has no locks
 
 import dataclasses
 import json
-import socket
 
-from conftest import SCENARIOS
+from helpers import SCENARIOS
 from sitl.camera import CameraSettings
 from usv_companion.config import load_scenario
 from usv_companion.daemon.demo import mission_for, start_sitl, stop_process
-from usv_companion.mavlink.transport import free_udp_port
+from usv_companion.mavlink.transport import free_tcp_port, free_udp_port
 from usv_companion.daemon.runner import Runner
-
-
-def free_tcp_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def test_experiment_closes_the_loop_through_the_camera(tmp_path):

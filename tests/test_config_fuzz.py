@@ -10,7 +10,7 @@ import sys
 import pytest
 
 from config_fuzz import make_cases, run_case, summary
-from conftest import ROOT
+from helpers import ROOT
 
 N_IN_PROCESS = 300
 

@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from conftest import ROOT, SCENARIOS, VESSELS
+from helpers import ROOT, SCENARIOS, VESSELS
 from usv_companion import cli
 from usv_companion.config import ConfigError, load_scenario, load_vessel
 

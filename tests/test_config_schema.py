@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from config_cases import NumericKey, document, numeric_keys, set_path, top_records
-from conftest import ROOT
+from helpers import ROOT
 from usv_companion import cli
 from usv_companion.config import pilot, simulator
 from usv_companion.config.reference import current_block, render

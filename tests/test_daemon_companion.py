@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from conftest import SCENARIOS
+from helpers import SCENARIOS
 from usv_companion.config import load_scenario
 from usv_companion.core.types import ThrustCommand
 from usv_companion.daemon.companion import Companion

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 import yaml
 
-from conftest import SCENARIOS
+from helpers import SCENARIOS
 from usv_companion.config import load_scenario
 from usv_companion.daemon.demo import mission_for, run_demo
-from usv_companion.mavlink.transport import free_udp_port
+from usv_companion.mavlink.transport import free_tcp_port, free_udp_port
 from usv_companion.simulation.offline import simulate
 
 pytestmark = pytest.mark.slow          # the SITL as its own process
@@ -117,9 +117,7 @@ def test_the_daemon_reconnects_when_the_vehicle_restarts(tmp_path):
     from usv_companion.daemon.demo import stop_process
     from usv_companion.daemon.runner import Runner
 
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
+    port = free_tcp_port()
 
     def sitl(truth):
         proc = subprocess.Popen([sys.executable, "-m", "sitl.cli", str(SCENARIOS / "paper_sim_case2.yaml"),

@@ -6,7 +6,7 @@ from collections import Counter
 
 import pytest
 
-from conftest import SCENARIOS
+from helpers import SCENARIOS
 from test_daemon_companion import heartbeat, odometry, wire
 from usv_companion.config import load_scenario
 from usv_companion.core.types import Pose, TargetState, ThrustCommand
@@ -16,7 +16,7 @@ from usv_companion.daemon.control import ControlStep
 from usv_companion.daemon.demo import mission_for
 from usv_companion.daemon.handshake import PARAM_TIMEOUT_S, Handshake
 from usv_companion.daemon.outputs import PROFILE_CLASSES
-from usv_companion.daemon.profile_names import PROFILE_MODES, PROFILES
+from usv_companion.config.profiles import PROFILE_MODES, PROFILES
 from usv_companion.daemon.records import DecisionLog
 from usv_companion.daemon.reporting import Reporter
 from usv_companion.mavlink import dialect as d
@@ -141,7 +141,7 @@ def test_malformed_input_is_dropped_and_counted(mission):
 
 def test_a_mission_with_an_origin_starts():
     """config/missions/ardupilot_boat.yaml (origin: ...) crashed at start before (issue 11)."""
-    from conftest import ROOT
+    from helpers import ROOT
     from usv_companion.daemon.mission import load_mission
     c = Companion(load_mission(ROOT / "config" / "missions" / "ardupilot_boat.yaml"))
     assert c.picture.origin is not None

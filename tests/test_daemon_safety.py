@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from conftest import SCENARIOS
+from helpers import SCENARIOS
 from test_daemon_companion import HOME, follow, heartbeat, home, odometry, servo, thrust, wire
 from usv_companion.config import load_scenario
 from usv_companion.daemon.companion import Companion

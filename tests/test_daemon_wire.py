@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 
-from conftest import SCENARIOS
+from helpers import SCENARIOS
 from sitl.testing import UdpRelay
 from usv_companion.config import load_scenario
 from usv_companion.daemon import demo

@@ -8,6 +8,7 @@ import pytest
 
 from usv_companion.core.fields import LimitCycleField, TargetField
 from usv_companion.core.geometry import level
+from usv_companion.core.model import wrap_angle
 from usv_companion.core.ramps import QuinticRamp
 from usv_companion.core.types import EllipseObstacle, TargetState
 
@@ -61,7 +62,7 @@ def test_ellipse_is_invariant_and_traversed_in_the_chosen_direction():
             ob = MOVING.at(t)
             assert abs(level(ob, n, e)) < 1e-6
             ang = math.atan2(e - ob.east, n - ob.north)
-            swept += (ang - prev + math.pi) % (2 * math.pi) - math.pi
+            swept += wrap_angle(ang - prev)
             prev = ang
         # NED: positive angle from north toward east is clockwise on a north-up map
         assert swept * direction > 1.0

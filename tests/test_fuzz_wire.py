@@ -13,7 +13,7 @@ import random
 
 import pytest
 
-from conftest import SCENARIOS
+from helpers import SCENARIOS
 from sitl.testing import UdpRelay, WireFuzzer
 from usv_companion.config import load_scenario
 from usv_companion.core.types import EllipseObstacle

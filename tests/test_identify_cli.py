@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import yaml
 
-from conftest import SCENARIOS, VESSELS
+from helpers import SCENARIOS, VESSELS
 from identify_support import COEFFICIENTS, daemon_logs, guessed, small_flight, standard_flight, vessel
 from usv_companion.cli import main
 from usv_companion.config import Section, load_scenario, load_vessel

@@ -4,7 +4,7 @@ it for good after a failsafe, and refuses a mission without a fence (sans I/O)."
 import pytest
 import yaml
 
-from conftest import VESSELS
+from helpers import VESSELS
 from test_daemon_companion import heartbeat, odometry, servo, thrust
 from test_architecture import _violations
 from usv_companion.config import ConfigError

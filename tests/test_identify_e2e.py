@@ -7,7 +7,7 @@ import json
 
 import yaml
 
-from conftest import VESSELS
+from helpers import VESSELS
 from usv_companion.cli import main
 from usv_companion.config import load_vessel
 from usv_companion.daemon.demo import free_udp_port, start_sitl, stop_process

@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from conftest import SCENARIOS
+from helpers import SCENARIOS
 from usv_companion.config import load_scenario
 from usv_companion.core.pilot import Pilot, PilotConfig
 from usv_companion.core.types import EllipseObstacle, Pose, TargetState

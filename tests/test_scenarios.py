@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from conftest import ROOT, SCENARIOS
+from helpers import ROOT, SCENARIOS
 from usv_companion.config import load_scenario
 from usv_companion.simulation.offline import simulate
 

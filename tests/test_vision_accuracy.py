@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from test_vision_common import angle_error, axis_error, free_poses, renderer, rms, scenario
+from vision_support import angle_error, axis_error, free_poses, renderer, rms, scenario
 from usv_companion.scenario import obstacles_at
 from usv_companion.vision import BodyConfig, Tracker, TrackerConfig, calibrate_from_leds
 from usv_companion.vision.colour import DEFAULT_COLOURS

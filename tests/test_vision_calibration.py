@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from sitl.camera import CameraSettings, OverheadRenderer
-from test_vision_common import renderer
+from vision_support import renderer
 from usv_companion.config import ConfigError
 from usv_companion.vision import Calibration, calibrate_from_leds
 from usv_companion.vision.colour import DEFAULT_COLOURS

@@ -10,7 +10,7 @@ import pytest
 
 from sitl.camera import (PALETTE, CameraSettings, FrameWriter, OverheadRenderer, inscribed_rectangle,
                          target_heading)
-from test_vision_common import renderer, scenario
+from vision_support import renderer, scenario
 from usv_companion.core.types import EllipseObstacle, Pose
 from usv_companion.vision.colour import DEFAULT_COLOURS
 from usv_companion.vision.markers import find_blobs

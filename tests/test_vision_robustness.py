@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
-from test_vision_common import renderer, scenario
+from vision_support import renderer, scenario
 from usv_companion.core.types import Pose
 from usv_companion.vision import Tracker, TrackerConfig
 

@@ -123,7 +123,7 @@ camera:
 
 def test_self_calibration_from_the_pool_leds(tmp_path):
     """`calibration: {leds: ...}`: the tracker calibrates on the first frame showing the LEDs."""
-    from test_vision_common import renderer
+    from vision_support import renderer
     from usv_companion.core.types import Pose
     path = tmp_path / "m.yaml"
     path.write_text(LED_CAL)

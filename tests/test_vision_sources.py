@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from sitl.camera import FrameWriter, MjpegServer
-from test_vision_common import renderer
+from vision_support import renderer
 from usv_companion.core.types import Pose
 from usv_companion.vision import Tracker, TrackerConfig
 from usv_companion.vision.sources import FolderSource, TrackerThread, VideoSource, open_source

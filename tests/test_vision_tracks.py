@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from test_vision_common import axis_error, renderer, rms, scenario
+from vision_support import axis_error, renderer, rms, scenario
 from usv_companion.core.types import EllipseObstacle, Pose
 from usv_companion.vision import Tracker, TrackerConfig
 from usv_companion.vision.tracks import Detection, TrackConfig, TrackSet

@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from .config import ConfigError, load_scenario
-from .daemon.profile_names import PROFILES
+from .config.profiles import PROFILES
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT = 0, 1, 2
 KINDS = ("vessel", "scenario", "mission")

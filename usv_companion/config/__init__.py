@@ -12,6 +12,7 @@ reference of docs/configuration.md (`usv-companion config-doc`).
     pilot      the vessel file and the planner / controller / estimator sections
     scenario   the scenario file
     simulator  its `sitl:` section
+    profiles   the output profiles by name (the one table of their names)
     reference  the Markdown key reference
 """
 

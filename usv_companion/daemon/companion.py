@@ -39,13 +39,13 @@ from typing import Iterable, Optional
 
 from ..core.types import Status, ThrustCommand
 from ..mavlink import dialect as d
-from ..mavlink.messages import BadMessage, global_to_local, local_to_global, param_name, statustext
+from ..mavlink.messages import BadMessage, global_to_local, local_to_global, param_name, pose_message_ids, statustext
 from ..mavlink.modes import mode_name
 from .autopilot import AutopilotState
 from .control import MIN_THRUST_SCALE, ControlStep
 from .engagement import Engagement, Update
 from .handshake import Handshake
-from .inputs import PoseInput, pose_message_ids
+from .inputs import PoseInput
 from .lag import LagMeter
 from .mission import Mission, Origin
 from .outputs import Outgoing, make_profile

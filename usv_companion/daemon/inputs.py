@@ -11,7 +11,7 @@ from typing import Optional
 
 from ..core.types import Pose, TargetState
 from ..mavlink import dialect as d
-from ..mavlink.messages import BadMessage, global_to_local
+from ..mavlink.messages import POSE_MESSAGES, BadMessage, global_to_local
 from .mission import Origin
 
 #: a time_usec beyond ~30 years is UNIX epoch time, not time since boot
@@ -20,21 +20,6 @@ _EPOCH_US = 10 ** 15
 
 class BadInput(BadMessage):
     """A message field that must not be used."""
-
-
-#: the messages each pose source is assembled from (position first; ATTITUDE gives the heading
-#: of the position messages and the vehicle clock that stamps camera poses)
-POSE_MESSAGES: dict[str, tuple[str, ...]] = {
-    "odometry": ("ODOMETRY",),
-    "local_position": ("LOCAL_POSITION_NED", "ATTITUDE"),
-    "global_position": ("GLOBAL_POSITION_INT", "ATTITUDE"),
-    "camera": ("ATTITUDE",),
-}
-
-
-def pose_message_ids(source: str) -> tuple[int, ...]:
-    """MAVLink ids of `POSE_MESSAGES[source]` (the streams the daemon asks the autopilot for)."""
-    return tuple(getattr(d, f"MAVLINK_MSG_ID_{name}") for name in POSE_MESSAGES.get(source, ()))
 
 
 def _finite(*values: float):

@@ -23,7 +23,7 @@ from ..mavlink.modes import RoverMode, mode_number
 from ..identify.excitation import ExcitationConfig
 from ..identify.mission_file import excitation_from
 from ..scenario import TargetMotion
-from .profile_names import PROFILES
+from ..config.profiles import PROFILES
 
 POSE_SOURCES = ("odometry", "local_position", "global_position", "camera")
 TARGET_SOURCES = ("follow_target", "system", "mission", "camera")

@@ -25,7 +25,7 @@ from ..core.types import Status, ThrustCommand
 from ..core.vessel import Vessel
 from ..mavlink import dialect as d
 from .mission import OutputConfig, PassthroughProfile, SkidProfile
-from .profile_names import PROFILE_MODES, RC_OVERRIDE_PROFILES
+from ..config.profiles import PROFILE_MODES, RC_OVERRIDE_PROFILES
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from typing import Hashable, Iterable, Optional
 
 
-from usv_companion.core.association import ROUND_AXIS_RATIO, greedy_gated_match, too_round_to_orient
+from usv_companion.core.association import greedy_gated_match, too_round_to_orient
 from usv_companion.core.enclosing import enclose_ellipses, touching_groups, wrap_half_turn
 from usv_companion.core.types import EllipseObstacle
 
@@ -63,9 +63,6 @@ class _Track:
     east: _AlphaBeta
     phi: _AlphaBeta                 # orientation, unwrapped modulo pi
 
-
-#: Below this axis ratio b/a an ellipse's orientation is trusted for turn-rate estimation.
-ROUND_RATIO = ROUND_AXIS_RATIO
 
 
 class ObstacleTracks:
@@ -222,7 +219,7 @@ class ObstacleTracks:
 
     def _filter_orientation(self, tr: _Track, ob: EllipseObstacle, dt: float) -> float:
         """Turn rate from the orientation, unwrapped modulo pi; zero for near-round shapes."""
-        if too_round_to_orient(ob.a, ob.b, ROUND_RATIO):
+        if too_round_to_orient(ob.a, ob.b):
             tr.phi.reset(ob.orientation, 0.0)
             return 0.0
         if dt == 0.0:

@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 from ..config import ConfigError, load_vessel, read_yaml
+from ..config.profiles import PROPELLER_PROFILES
 
 EXIT_OK = 0
 
@@ -31,7 +32,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--start", metavar="N,E", help="where each manoeuvre starts (default: the fence's centroid)")
     p.add_argument("--levels", default="0.3,0.6,1.0", help="propeller commands of the runs (default 0.3,0.6,1.0)")
     p.add_argument("--max-command", type=float, default=1.0, help="cap on every propeller command (default 1)")
-    p.add_argument("--profile", choices=("ardupilot_skid", "ardupilot_passthrough", "sitl_exact"),
+    p.add_argument("--profile", choices=PROPELLER_PROFILES,
                    help="output profile (default ardupilot_skid; sitl_exact with --sitl)")
     p.add_argument("--connect", help="link.connect of the mission (default: /dev/serial0,921600, or the SITL's)")
     p.add_argument("--pose", choices=("local_position", "odometry", "global_position"), help="pose source")

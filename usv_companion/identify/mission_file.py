@@ -23,6 +23,7 @@ import math
 from pathlib import Path
 
 from ..config import ConfigError, Section
+from ..config.profiles import PROFILES, PROPELLER_PROFILES, RC_OVERRIDE_PROFILES
 from .excitation import DIRECTIONS, KINDS, ExcitationConfig, Manoeuvre
 
 
@@ -30,9 +31,9 @@ def excitation_from(sec: Section, fence=None, profile=None) -> ExcitationConfig:
     """Parse a mission's `excitation:` section (every key checked). With `fence` (the
     mission's safety.geofence) it must be a polygon holding the start point; with `profile`
     (output.profile) one that commands the propellers (not guided_velocity)."""
-    if profile == "guided_velocity":
-        raise ConfigError(sec.file, "output.profile", "guided_velocity cannot fly an excitation section: the "
-                          "manoeuvres command the propellers (use ardupilot_skid, ardupilot_passthrough or sitl_exact)")
+    if profile in PROFILES and profile not in PROPELLER_PROFILES:
+        raise ConfigError(sec.file, "output.profile", f"{profile} cannot fly an excitation section: the "
+                          f"manoeuvres command the propellers (use {', '.join(PROPELLER_PROFILES)})")
     d = ExcitationConfig(manoeuvres=())
     start = None
     if sec.has("start"):
@@ -163,7 +164,7 @@ def mission_yaml(plan, vessel, vessel_path: Path, out: Path, args, pv=None) -> s
         "  watchdog_s: 1.0",
         "  geofence: [" + ", ".join(f"[{_num(n)}, {_num(e)}]" for n, e in plan.fence) + "]",
     ]
-    if profile in ("ardupilot_skid", "ardupilot_passthrough"):
+    if profile in RC_OVERRIDE_PROFILES:
         lines += ["autopilot_params:",
                   "  MOT_SLEWRATE: 0       # Rover's throttle slew would filter the commands the fit assumes"]
     lines += ["logs:", f"  directory: {log_dir}", "  step_every: 1         # the fit needs every step's forces"]

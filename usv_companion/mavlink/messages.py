@@ -22,6 +22,23 @@ class BadMessage(ValueError):
     """
 
 
+#: the messages each pose source is assembled from (position first; ATTITUDE gives the heading
+#: of the position messages and the vehicle clock that stamps camera poses): what the daemon
+#: asks the autopilot to stream, and what the SITL streams at its pose rate
+POSE_MESSAGES: dict[str, tuple[str, ...]] = {
+    "odometry": ("ODOMETRY",),
+    "local_position": ("LOCAL_POSITION_NED", "ATTITUDE"),
+    "global_position": ("GLOBAL_POSITION_INT", "ATTITUDE"),
+    "camera": ("ATTITUDE",),
+}
+
+
+def pose_message_ids(*sources: str) -> tuple[int, ...]:
+    """MAVLink ids of the messages of `POSE_MESSAGES[source]` for each source (each id once)."""
+    names = dict.fromkeys(n for s in sources for n in POSE_MESSAGES.get(s, ()))
+    return tuple(getattr(d, f"MAVLINK_MSG_ID_{name}") for name in names)
+
+
 #: metres per degree of latitude (ArduPilot LOCATION_SCALING_FACTOR, Earth radius 6378100 m).
 METRES_PER_DEG = 0.011131884502145034 * 1e7
 

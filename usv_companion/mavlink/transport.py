@@ -84,6 +84,13 @@ def free_udp_port(host: str = "127.0.0.1") -> int:
         return s.getsockname()[1]
 
 
+def free_tcp_port(host: str = "127.0.0.1") -> int:
+    """A TCP port that was free a moment ago (for tests and scripts)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind((host, 0))
+        return s.getsockname()[1]
+
+
 def signing_key(text: str) -> bytes:
     """A 32-byte MAVLink 2 signing key from 64 hex digits, or else sha256 of a passphrase."""
     s = text.strip()

@@ -9,6 +9,7 @@ from typing import Optional, Sequence
 import cv2
 import numpy as np
 
+from ..core.model import wrap_angle
 from ..core.types import Pose
 
 
@@ -75,7 +76,7 @@ def body_pose(bow_ne: Sequence[float], stern_ne: Sequence[float], offset_forward
     c, s = math.cos(yaw), math.sin(yaw)
     n += offset_forward_m * c - offset_starboard_m * s
     e += offset_forward_m * s + offset_starboard_m * c
-    yaw = math.atan2(math.sin(yaw + heading_offset_rad), math.cos(yaw + heading_offset_rad))
+    yaw = wrap_angle(yaw + heading_offset_rad)
     return Pose(n, e, yaw)
 
 

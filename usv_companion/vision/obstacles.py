@@ -21,7 +21,7 @@ from typing import Optional
 import cv2
 import numpy as np
 
-from .tracks import wrap_half_pi
+from ..core.enclosing import wrap_half_turn
 
 
 @dataclass(frozen=True)
@@ -50,7 +50,7 @@ def _from_shape(cn: float, ce: float, cov: np.ndarray) -> tuple[float, float, fl
     """Principal axes of a 2x2 (north, east) matrix: (major var, minor var, orientation, rotation)."""
     w, V = np.linalg.eigh(cov)
     major = V[:, 1]
-    theta = wrap_half_pi(math.atan2(major[1], major[0]))
+    theta = wrap_half_turn(math.atan2(major[1], major[0]))
     return float(w[1]), float(w[0]), theta, V
 
 

@@ -52,9 +52,6 @@ class Kalman1D:
         return float(self.x[0] + self.x[1] * dt)
 
 
-#: an ellipse's orientation modulo a half turn, into (-pi/2, pi/2] (the core's one function)
-wrap_half_pi = wrap_half_turn
-
 
 @dataclass(frozen=True)
 class Detection:
@@ -103,8 +100,8 @@ class Track:
             if self._round():
                 self.ko.x[:] = (d.orientation, 0.0)
             else:
-                self.ko.update(wrap_half_pi(d.orientation - self.ko.x[0]), self.cfg.orientation_noise_rad)
-                self.ko.x[0] = wrap_half_pi(self.ko.x[0])
+                self.ko.update(wrap_half_turn(d.orientation - self.ko.x[0]), self.cfg.orientation_noise_rad)
+                self.ko.x[0] = wrap_half_turn(self.ko.x[0])
         self.last_seen = t
         self.hits += 1
 
@@ -124,7 +121,7 @@ class Track:
         """This track as an EllipseObstacle at time t (extrapolated from its last update)."""
         n, e = self.position_at(t)
         vn, ve = self.velocity
-        o = wrap_half_pi(self.ko.predicted(t - self.t))
+        o = wrap_half_turn(self.ko.predicted(t - self.t))
         return EllipseObstacle(self.id, n, e, self.a, self.b, o, vn, ve, self.turn_rate)
 
     def target(self, t: float) -> TargetState:

@@ -6,9 +6,11 @@ import math
 
 import numpy as np
 
-from conftest import SCENARIOS
+from helpers import SCENARIOS
 from sitl.camera import CameraSettings, OverheadRenderer
 from usv_companion.config import load_scenario
+from usv_companion.core.enclosing import wrap_half_turn
+from usv_companion.core.model import wrap_angle
 from usv_companion.core.types import Pose
 
 POOL_SCENE = SCENARIOS / "paper_experiment.yaml"
@@ -39,12 +41,12 @@ def free_poses(sc, n: int, seed: int, clearance: float = 0.35):
 
 
 def angle_error(a: float, b: float) -> float:
-    return math.atan2(math.sin(a - b), math.cos(a - b))
+    return wrap_angle(a - b)
 
 
 def axis_error(a: float, b: float) -> float:
     """Difference of two ellipse orientations (modulo pi)."""
-    return 0.5 * math.atan2(math.sin(2 * (a - b)), math.cos(2 * (a - b)))
+    return wrap_half_turn(a - b)
 
 
 def rms(xs) -> float:

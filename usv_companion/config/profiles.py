@@ -1,7 +1,7 @@
 """The output profiles by name and the Rover modes in which each one moves the boat.
 
 The one table of profile names: the mission schema, the command line, the profile classes
-(`outputs.py`, each with its `name`) and the engagement rules all read it.
+(`daemon/outputs.py`, each with its `name`) and the engagement rules all read it.
 """
 
 from __future__ import annotations
@@ -16,3 +16,5 @@ PROFILE_MODES: dict[str, tuple[str, ...]] = {
 PROFILES: tuple[str, ...] = tuple(PROFILE_MODES)
 #: profiles that drive through RC_CHANNELS_OVERRIDE (Rover's RC_OVERRIDE_TIME bounds them)
 RC_OVERRIDE_PROFILES: tuple[str, ...] = ("ardupilot_skid", "ardupilot_passthrough")
+#: profiles that command each propeller (guided_velocity sends a velocity to the autopilot instead)
+PROPELLER_PROFILES: tuple[str, ...] = RC_OVERRIDE_PROFILES + ("sitl_exact",)
