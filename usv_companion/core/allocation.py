@@ -1,6 +1,6 @@
 """Thrust allocation: (surge force f, yaw moment T) to port and starboard propeller forces.
 
-Inverts f = f_p + f_s, T = (f_p - f_s) B/2 (NED) with yaw priority: the differential part
+Inverts f = f_p + f_s, T = (f_p - f_s) B/2 (NED) with yaw priority (docs/paper-notes.md, 4): the differential part
 D = 2T/B is clipped to what the pair can give (|D| <= F + R), then the common part is fitted
 into what remains, so each propeller stays within [-R, F] (R: reverse limit, F: forward limit).
 

@@ -38,7 +38,7 @@ So T is blended into the heading moment below where the law cannot track (`_law_
 the margin m = v_xd - (m11/m22) vx over `lateral_band_mps`, and by the angle off the bow
 between `heading_blend_start_rad` and `heading_blend_end_rad`).
 
-Practical guards (docs/paper-notes.md): when the desired velocity is more than `guard_enter_rad`
+Practical guards (docs/paper-notes.md, 4): when the desired velocity is more than `guard_enter_rad`
 off the bow the sliding surfaces would be met driving astern, so a heading law turns the boat
 first (integrators frozen) until it is within `guard_exit_rad`; integrators are also frozen while
 the propellers saturate (anti-windup). The guard is scaled to the vessel by its model: a

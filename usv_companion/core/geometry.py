@@ -1,5 +1,5 @@
 """Ellipse geometry: the level function of Eq. 9, line-of-sight intersection (Remark 1, in
-parametric form) and the signed Euclidean distance to an ellipse boundary."""
+parametric form: docs/paper-notes.md, 2.7) and the signed Euclidean distance to an ellipse boundary."""
 
 from __future__ import annotations
 

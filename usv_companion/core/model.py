@@ -1,8 +1,8 @@
 """Planar vessel model: kinematics (paper Eq. 25) and body dynamics (Eq. 26, Table II).
 
 The drag terms use signed powers g_i(v) = sgn(v)|v|^alpha_i for all three axes (the paper writes
-v_x^alpha_1, which is undefined for v_x < 0). In NED, T > 0 turns the bow to starboard, so
-T = (f_port - f_starboard) * B / 2 and f = f_port + f_starboard.
+v_x^alpha_1, which is undefined for v_x < 0; docs/paper-notes.md, 2.6). In NED, T > 0 turns the bow to starboard, so
+T = (f_port - f_starboard) * B / 2 and f = f_port + f_starboard (docs/paper-notes.md, 1).
 """
 
 from __future__ import annotations

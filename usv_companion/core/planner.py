@@ -7,7 +7,7 @@ used. Each new field starts its gain and rate ramps (Eqs. 5-6, 12-13) and a quin
 field.
 
 Two modes. `paper_mode: true` is the method as the paper states it, with only what it cannot do
-without (below: hysteresis; the phase-rate and velocity corrections of docs/paper-notes.md) and
+without (below: hysteresis; the phase-rate and velocity corrections of docs/paper-notes.md, 2.1 and 2.3) and
 the first safety filter (`barrier_rate: 0` turns that off too: the paper literally). The default
 safe mode keeps the paper's equations as the core and adds, each against a failure measured on
 random scenes (docs/planner.md, with the campaign figures):
@@ -37,7 +37,7 @@ random scenes (docs/planner.md, with the campaign figures):
 8. the bow speed limit (`bow_speed_limit`): the controller never drives along its bow faster
    than the safety filter allows, so a boat turning away from an obstacle does not run into it.
 
-Hysteresis, so that pose noise does not make the plan flicker (docs/paper-notes.md):
+Hysteresis, so that pose noise does not make the plan flicker (docs/paper-notes.md, 4):
 - an obstacle the vessel is inside blocks only if the LOS points further inward;
 - the current obstacle is released as soon as the LOS misses it;
 - the obstacle just released re-engages only on an ellipse shrunk by `reengage_shrink`;
