@@ -6,12 +6,16 @@ MAVLink. Judged by the SITL's ground truth. Real time (an IP camera has no locks
 import dataclasses
 import json
 
+import pytest
+
 from helpers import SCENARIOS
 from sitl.camera import CameraSettings
 from usv_companion.config import load_scenario
 from usv_companion.daemon.demo import mission_for, start_sitl, stop_process
 from usv_companion.mavlink.transport import free_tcp_port, free_udp_port
 from usv_companion.daemon.runner import Runner
+
+pytestmark = pytest.mark.slow          # the SITL and its camera as their own processes
 
 
 def test_experiment_closes_the_loop_through_the_camera(tmp_path):

@@ -16,7 +16,7 @@ from usv_companion.campaign.executors import Progress, plan, run_campaign
 from usv_companion.campaign.families import FAMILIES
 from usv_companion.campaign.feasibility import connected, problems
 from usv_companion.campaign.generate import generate
-from usv_companion.campaign.report import figures, summarise, write_report
+from usv_companion.campaign.report import figures
 from usv_companion.campaign.runner import comparable, plan_switches, run_scene
 from usv_companion.campaign.vessels import PROFILES
 from usv_companion.config import load_scenario
@@ -160,6 +160,7 @@ def test_progress_line_counts_and_eta():
 
 
 # --- the CI campaign --------------------------------------------------------------------------
+@pytest.mark.slow
 def test_ci_campaign_runs_every_scene_and_the_report_matches_the_records(ci_campaign):
     scenes, results = ci_campaign
     recs = [json.loads(p.read_text()) for p in sorted(results.glob("s11_*.json"))]
@@ -185,6 +186,7 @@ def test_ci_campaign_runs_every_scene_and_the_report_matches_the_records(ci_camp
         assert (results / png).read_bytes()[:4] == b"\x89PNG"
 
 
+@pytest.mark.slow
 def test_a_scene_run_twice_gives_identical_records(ci_campaign):
     scenes, results = ci_campaign
     f = sorted(scenes.glob("*_crossing.yaml"))[0]
@@ -192,6 +194,7 @@ def test_a_scene_run_twice_gives_identical_records(ci_campaign):
     assert comparable(again) == comparable(json.loads((results / f"{f.stem}.json").read_text()))
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_gives_the_local_records(ci_campaign, tmp_path):
     pytest.importorskip("dask.distributed")
     scenes, results = ci_campaign
@@ -208,6 +211,7 @@ def test_dask_local_cluster_gives_the_local_records(ci_campaign, tmp_path):
         assert comparable(a) == comparable(b), f.stem
 
 
+@pytest.mark.slow
 def test_resume_skips_done_and_reruns_corrupt_and_missing(ci_campaign, tmp_path):
     scenes, results = ci_campaign
     sub, out = tmp_path / "scenes", tmp_path / "results"
@@ -228,6 +232,7 @@ def test_resume_skips_done_and_reruns_corrupt_and_missing(ci_campaign, tmp_path)
         comparable(json.loads((results / f"{names[0]}.json").read_text()))
 
 
+@pytest.mark.slow
 def test_bad_input_gets_a_clear_error(tmp_path):
     r = cli("campaign", "run", tmp_path / "nowhere", "--out", tmp_path / "r")
     assert r.returncode == 2 and "is not a folder of scenes" in r.stderr

@@ -12,6 +12,8 @@ import pytest
 from config_fuzz import make_cases, run_case, summary
 from helpers import ROOT
 
+pytestmark = pytest.mark.slow          # hundreds of mutated files and command lines
+
 N_IN_PROCESS = 300
 
 

@@ -13,7 +13,8 @@ from usv_companion.core.types import TargetState
 P = PAPER_MODEL
 
 
-def setup(state, cfg=ControllerConfig(b_min=1e-6, uncertainty=0.0), obstacles=()):
+def setup(state, cfg=None, obstacles=()):
+    cfg = cfg or ControllerConfig(b_min=1e-6, uncertainty=0.0)
     n, e, yaw, vx, vy, w = state
     planner = Planner(PlannerConfig(speed_cap_mps=10.0, barrier_rate=0.0, transition_s=0.2))
     c, s = math.cos(yaw), math.sin(yaw)

@@ -10,7 +10,10 @@ from usv_companion.core.model import PAPER_MODEL, forces_to_wrench
 from usv_companion.core.types import Pose
 
 
-def run(truth_model, seconds=30.0, dt=0.01, noise=(0.003, math.radians(0.15)), seed=0, current=(0.0, 0.0),
+NOISE = (0.003, math.radians(0.15))          # position (m), heading (rad)
+
+
+def run(truth_model, seconds=30.0, dt=0.01, noise=NOISE, seed=0, current=(0.0, 0.0),
         estimate_current=False):
     rng = np.random.default_rng(seed)
     plant = Plant(PlantParams(truth_model, 0.07, 2.2, 2.2, 0.0, *current), 0.0, 0.0, 0.3)

@@ -15,6 +15,8 @@ from usv_companion.identify.check import compare
 from usv_companion.identify.flight import default_conditions, straight_run
 from usv_companion.identify.mission_file import excitation_from
 
+pytestmark = pytest.mark.slow          # plans, simulated flights and fits
+
 
 def _write_vessel(path, v, source=VESSELS / "paper_usv.yaml"):
     """A vessel file like `source` with `v`'s model (the user's guess)."""

@@ -114,7 +114,7 @@ def test_the_program_waits_for_arming_and_ends_when_the_operator_takes_over(tmp_
     while c.pilot.p.phase != "execute":
         t += 0.05
         c.on_message(odometry(t, 0.0, 0.0, 0.0), 0.0)
-    for k in range(20):
+    for _ in range(20):
         t += 0.05
         forces.append(thrust(c.on_message(odometry(t, 0.0, 0.0, 0.0), 0.0))[0].port_n)
     assert min(forces) > 0.0

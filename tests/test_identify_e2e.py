@@ -5,6 +5,7 @@ decision log, and the fitted coefficients are compared with the SITL's."""
 
 import json
 
+import pytest
 import yaml
 
 from helpers import VESSELS
@@ -13,6 +14,8 @@ from usv_companion.config import load_vessel
 from usv_companion.daemon.demo import free_udp_port, start_sitl, stop_process
 from usv_companion.daemon.mission import load_mission
 from usv_companion.daemon.runner import Runner
+
+pytestmark = pytest.mark.slow          # the SITL as its own process
 
 COEFFICIENTS = ("m11", "m22", "m33", "d1", "d2", "d3", "alpha1", "alpha2", "alpha3")
 KEEP = ("run+60", "run+100", "run-60", "turn_starboard+60", "turn_port+60", "zigzag", "pivot_starboard")

@@ -12,6 +12,8 @@ from usv_companion.identify.fit import FitSettings, fit
 from usv_companion.identify.flight import default_conditions, straight_run
 from usv_companion.identify.flightlog import FlightLog, LogError, phase_of
 
+pytestmark = pytest.mark.slow          # fits of simulated flights
+
 
 @pytest.mark.parametrize("name, period", [("paper_usv", 0.02), ("workboat_2m5", 0.05)])
 def test_every_coefficient_within_the_acceptance(name, period):

@@ -12,6 +12,8 @@ from helpers import ROOT, SCENARIOS
 from usv_companion.config import load_scenario
 from usv_companion.simulation.offline import simulate
 
+pytestmark = pytest.mark.slow          # the paper's scenes flown to the end, offline
+
 
 def run(name, noise_seed=None):
     sc = load_scenario(SCENARIOS / f"{name}.yaml")

@@ -10,6 +10,8 @@ from gcs_harness import Gcs, latlon_e7, mavsdk_is_mission_finished, scenario
 from sitl.testing import SitlProcess
 from usv_companion.mavlink import dialect as d
 
+pytestmark = pytest.mark.slow          # the SITL flown by a ground station
+
 AUTO, HOLD, MANUAL = 10, 4, 0
 A, B, C = (2.0, -1.5), (4.0, -2.0), (2.5, -4.0)
 

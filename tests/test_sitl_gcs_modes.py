@@ -12,6 +12,8 @@ from sitl.testing import SitlProcess
 from usv_companion.mavlink import dialect as d
 from usv_companion.mavlink import messages as mm
 
+pytestmark = pytest.mark.slow          # the SITL flown by a ground station
+
 MANUAL, ACRO, STEERING, HOLD, LOITER, RTL, SMART_RTL, GUIDED = 0, 1, 3, 4, 5, 11, 12, 15
 INVALID = 0x7FFF
 

@@ -14,6 +14,8 @@ from sitl.clock import Lockstep
 from sitl.testing import ROOT, SitlProcess
 from usv_companion.mavlink import dialect as d
 
+pytestmark = pytest.mark.slow          # the SITL and the ground-station tools
+
 
 def _tlog(path):
     """A .tlog (8-byte big-endian µs stamp before each packet) with a heartbeat and an ellipse."""

@@ -4,7 +4,6 @@ the rows no wire test covers."""
 
 import math
 import re
-from pathlib import Path
 
 import pytest
 

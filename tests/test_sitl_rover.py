@@ -25,6 +25,8 @@ from usv_companion.mavlink import dialect as d
 from usv_companion.mavlink import messages as mm
 from usv_companion.simulation.plant import plant_for
 
+pytestmark = pytest.mark.slow          # the SITL flown as Rover
+
 MANUAL, RTL, GUIDED = 0, 11, 15
 FAILED, ACCEPTED = d.MAV_RESULT_FAILED, d.MAV_RESULT_ACCEPTED
 PREARM = d.MAV_SYS_STATUS_PREARM_CHECK
@@ -243,7 +245,7 @@ def test_pilot_steer_type_mixes_as_rover(tmp_path):
         gcs.param("MOT_SLEWRATE", 0)
         assert gcs.arm() == ACCEPTED
         got = {}
-        for (kind, ch1, ch3), want in ROVER_MIX.items():
+        for kind, ch1, ch3 in ROVER_MIX:
             gcs.param("PILOT_STEER_TYPE", kind)
             gcs.rc({1: ch1, 3: ch3})
             gcs.run(0.2)

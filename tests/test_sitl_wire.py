@@ -17,6 +17,8 @@ from usv_companion.mavlink.transport import free_udp_port
 from usv_companion.mavlink import dialect as d
 from usv_companion.mavlink import messages as mm
 
+pytestmark = pytest.mark.slow          # the SITL over the wire
+
 CASE1 = ROOT / "config" / "scenarios" / "paper_sim_case1.yaml"
 VESSEL = ROOT / "config" / "vessels" / "paper_usv.yaml"
 
@@ -171,7 +173,7 @@ def run_script(scenario, truth, seed):
         s.command(d.MAV_CMD_COMPONENT_ARM_DISARM, 1)
         for i in range(200):
             s.step(mm.rc_override({1: 1500 + (i % 50) * 8, 3: 1800}), "SERVO_OUTPUT_RAW")
-        for i in range(20):
+        for _ in range(20):
             s.step(mm.exact_thrust(0.5, -0.3), "SERVO_OUTPUT_RAW")
     return truth.read_bytes()
 
@@ -260,11 +262,11 @@ sitl:
         s.command(d.MAV_CMD_DO_SET_MODE, 1, 0)
         s.command(d.MAV_CMD_COMPONENT_ARM_DISARM, 1)
         for _ in range(12):                                   # pass-through: ch1 port, ch3 starboard
-            p = s.step(mm.rc_override({1: 1750, 3: 1250}))
+            s.step(mm.rc_override({1: 1750, 3: 1250}))
         servo = s.latest("SERVO_OUTPUT_RAW")
         assert (servo.servo1_raw, servo.servo3_raw) == (1750, 1250)
         for _ in range(12):                                   # exact thrust wins while fresh
-            p = s.step(mm.exact_thrust(0.66, -0.66))
+            s.step(mm.exact_thrust(0.66, -0.66))
         servo = s.latest("SERVO_OUTPUT_RAW")
         assert (servo.servo1_raw, servo.servo3_raw) == (1650, 1350)
         att = s.latest("ATTITUDE")

@@ -80,7 +80,10 @@ def test_lighting_changes_reflective_surfaces_not_leds():
 def test_blur_vignetting_and_aruco_tag():
     sharp = renderer(noise_sigma=0.0).render(0.0, POSE)
     blurred = renderer(noise_sigma=0.0, blur_sigma_px=2.0).render(0.0, POSE)
-    lap = lambda im: cv2.Laplacian(cv2.cvtColor(im, cv2.COLOR_BGR2GRAY), cv2.CV_64F).var()
+
+    def lap(im):
+        return cv2.Laplacian(cv2.cvtColor(im, cv2.COLOR_BGR2GRAY), cv2.CV_64F).var()
+
     assert lap(blurred) < 0.5 * lap(sharp)
     vig = renderer(noise_sigma=0.0, vignetting=0.4).render(0.0, POSE)
     assert vig[2, 2].mean() < 0.75 * sharp[2, 2].mean()

@@ -5,11 +5,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from vision_support import axis_error, renderer, rms, scenario
 from usv_companion.core.types import EllipseObstacle, Pose
 from usv_companion.vision import Tracker, TrackerConfig
 from usv_companion.vision.tracks import Detection, TrackConfig, TrackSet
+
+pytestmark = pytest.mark.slow          # rendered camera frames over whole runs
 
 DT = 0.06
 
@@ -52,7 +55,6 @@ def test_ids_persist_and_target_velocity_converges_on_the_paper_scene():
 
 
 def test_moving_turning_obstacle_velocity_and_turn_rate():
-    sc = scenario()
     r = renderer()
     tr = Tracker(TrackerConfig(), r.camera.calibration())
     moving = EllipseObstacle(7, 1.8, 3.2, 0.45, 0.2, math.radians(20.0), vn=0.05, ve=-0.08, turn_rate=0.15)
