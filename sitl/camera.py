@@ -136,11 +136,6 @@ class CameraModel:
     def distorted(self) -> bool:
         return bool(np.any(self.dist != 0.0))
 
-    def ideal_pixels(self, ne: np.ndarray) -> np.ndarray:
-        """Undistorted pixel coordinates of points (N, 2) north, east on the water."""
-        ne = np.asarray(ne, dtype=float).reshape(-1, 2)
-        return cv2.perspectiveTransform(ne.reshape(-1, 1, 2), self.H_ideal).reshape(-1, 2)
-
     def pixels(self, ne: np.ndarray) -> np.ndarray:
         """Pixel coordinates (with lens distortion) of points (N, 2) north, east on the water."""
         ne = np.asarray(ne, dtype=float).reshape(-1, 2)

@@ -91,9 +91,6 @@ class Lockstep:
             return 1
         return max(target - self._idle_periods, 0)
 
-    def timed_out(self) -> bool:
-        return self.periods_due() > 0
-
     def wait_s(self) -> float:
         """Wall seconds until the clock itself may advance (or 1 s when it never does)."""
         if self.timeout_s <= 0:

@@ -91,10 +91,6 @@ class Disturbances:
     def current(self) -> tuple[float, float]:
         return self.current_n + self._cur[0].x, self.current_e + self._cur[1].x
 
-    def force_ned(self) -> tuple[float, float]:
-        """Wind plus wave force in NED (N) at the time of the last `step`."""
-        return self._ned
-
     def body_force(self, yaw: float) -> tuple[float, float, float]:
         """(surge N, sway N, yaw N m) on a hull heading `yaw`."""
         fn, fe = self._ned

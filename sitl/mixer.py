@@ -23,8 +23,13 @@ import math
 from dataclasses import dataclass
 from typing import Callable, Optional
 
-THROTTLE_LEFT = 73
-THROTTLE_RIGHT = 74
+THROTTLE_LEFT = 73         # servo function ThrottleLeft
+THROTTLE_RIGHT = 74        # servo function ThrottleRight
+#: the propellers' ESCs: neutral pulse, half range (full ahead = neutral + half range) and the
+#: shortest pulse they take for a command (below it: no pulses, no thrust)
+ESC_NEUTRAL_PWM = 1500
+ESC_HALF_RANGE_PWM = 500
+ESC_MIN_PULSE_PWM = 800
 RCIN1 = 51
 RCIN16 = 66
 N_SERVOS = 8
@@ -116,11 +121,16 @@ def servo_pwm(value: float, smin: float, trim: float, smax: float, reversed_: bo
     return int(trim) - int(-v * (trim - smin) + 1e-6)
 
 
+def esc_pwm(command: float) -> int:
+    """The ESC pulse (µs) of a normalised propeller command in [-1, 1] (the inverse of `esc_command`)."""
+    return int(round(ESC_NEUTRAL_PWM + ESC_HALF_RANGE_PWM * command))
+
+
 def esc_command(pwm: float) -> float:
     """Normalised propeller command of an ESC calibrated 1000-2000 µs; 0 without pulses."""
-    if pwm < 800:
+    if pwm < ESC_MIN_PULSE_PWM:
         return 0.0
-    return min(max((pwm - 1500.0) / 500.0, -1.0), 1.0)
+    return min(max((pwm - ESC_NEUTRAL_PWM) / ESC_HALF_RANGE_PWM, -1.0), 1.0)
 
 
 @dataclass

@@ -17,6 +17,7 @@ from typing import Callable, Optional
 
 from usv_companion.mavlink import dialect as d
 
+from .mixer import THROTTLE_LEFT, THROTTLE_RIGHT
 from .version import DEFAULT, RoverVersion
 
 REAL = d.MAV_PARAM_TYPE_REAL32
@@ -42,7 +43,7 @@ class ParamError(ValueError):
 
 def _servo_params() -> list[Param]:
     out = []
-    functions = {1: 73, 3: 74}          # SERVO1 ThrottleLeft, SERVO3 ThrottleRight (skid steer)
+    functions = {1: THROTTLE_LEFT, 3: THROTTLE_RIGHT}          # skid steer: SERVO1 port, SERVO3 starboard
     for n in range(1, 9):
         out += [Param(f"SERVO{n}_FUNCTION", functions.get(n, 0), INT16, -1, 200,
                       doc="0 disabled, 73 ThrottleLeft, 74 ThrottleRight, 51..66 RCIN1..16 pass-through"),

@@ -17,7 +17,7 @@ is refused with Rover's "Ignoring ...; set ACC_IGNORE in mask".
   direction, and velocity plus yaw with vx < 0 drives astern (issue 10).
 
 Each parser returns an action (a callable taking the Navigator) or raises ValueError for
-implausible input (non-finite, over 50 m/s); None for a message Rover would ignore.
+implausible input (non-finite, over `MAX_SPEED`); None for a message Rover would ignore.
 """
 
 from __future__ import annotations
@@ -68,7 +68,7 @@ def _heading_speed(m: int, vx: float, vy: float, yaw: float, yaw_rate: float, no
     if use_vel:
         _finite(vx, vy)
         if math.hypot(vx, vy) > MAX_SPEED:
-            raise ValueError("velocity beyond 50 m/s")
+            raise ValueError(f"velocity beyond {MAX_SPEED:g} m/s")
         speed = min(math.hypot(vx, vy), speed_default)
         heading = math.atan2(vy, vx) + yaw_offset
     if use_yaw:

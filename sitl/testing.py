@@ -172,11 +172,6 @@ class UdpRelay:
         self._thread = threading.Thread(target=self._run, name="udp-relay", daemon=True)
         self._thread.start()
 
-    def inject(self, data: bytes) -> None:
-        with self._lock:
-            self._send_daemon(data)
-            self.counters["injected"] += 1
-
     def _send_daemon(self, data: bytes):
         try:
             self.to_daemon.sendto(data, self.daemon)

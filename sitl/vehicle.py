@@ -21,12 +21,12 @@ from typing import Optional
 
 from usv_companion.mavlink import dialect as d
 from usv_companion.mavlink import messages as mm
-from usv_companion.mavlink.modes import RoverMode, mode_name
+from usv_companion.mavlink.modes import RoverMode
 
 from . import targets
 from .arming import FORCE_ARM_VALUES, ArmingChecks
 from .mission import RUNNING, MissionStore
-from .mixer import RoverMixer, esc_command
+from .mixer import RoverMixer, esc_command, esc_pwm
 from .navigation import Navigator, State
 from .params import ParamError, ParamTable
 
@@ -63,6 +63,11 @@ COMMANDS = {
 FTP_NAK = 129
 FTP_ERR_FILE_NOT_FOUND = 10
 FTP_ERR_UNKNOWN_COMMAND = 7
+FTP_OPEN_FILE_RO, FTP_READ_FILE, FTP_CREATE_FILE, FTP_OPEN_FILE_WO, FTP_CALC_FILE_CRC32 = 4, 5, 6, 11, 14
+#: the file operations, answered "file not found" (the SITL has no files); any other: unknown command
+FTP_FILE_OPCODES = (FTP_OPEN_FILE_RO, FTP_READ_FILE, FTP_CREATE_FILE, FTP_OPEN_FILE_WO, FTP_CALC_FILE_CRC32)
+FTP_PAYLOAD_LEN = 251          # FILE_TRANSFER_PROTOCOL.payload
+FTP_DATA_OFFSET = 12           # after seq, session, opcode, size, req_opcode, burst, padding, offset
 
 
 class Vehicle:
@@ -457,10 +462,10 @@ class Vehicle:
         req = bytes(msg.payload)
         seq = struct.unpack_from("<H", req, 0)[0]
         session, opcode = req[2], req[3]
-        err = FTP_ERR_FILE_NOT_FOUND if opcode in (4, 5, 6, 11, 14) else FTP_ERR_UNKNOWN_COMMAND
-        out = bytearray(251)
+        err = FTP_ERR_FILE_NOT_FOUND if opcode in FTP_FILE_OPCODES else FTP_ERR_UNKNOWN_COMMAND
+        out = bytearray(FTP_PAYLOAD_LEN)
         struct.pack_into("<HBBBBBBI", out, 0, (seq + 1) & 0xFFFF, session, FTP_NAK, 1, opcode, 0, 0, 0)
-        out[12] = err
+        out[FTP_DATA_OFFSET] = err
         peer = self._peer(msg)
         return [d.MAVLink_file_transfer_protocol_message(0, peer[0], peer[1], list(out))]
 
@@ -559,7 +564,7 @@ class Vehicle:
         if msg.target != SYSID:
             self.counters["not_for_us"] += 1
             return []
-        for value, param in ((msg.y, "RCMAP_ROLL"), (msg.z, "RCMAP_THROTTLE")):
+        for value in (msg.y, msg.z):
             if value != MANUAL_AXIS_INVALID and not -1000 <= value <= 1000:
                 raise ValueError(f"MANUAL_CONTROL axis {value} outside -1000..1000")
         for value, param in ((msg.y, "RCMAP_ROLL"), (msg.z, "RCMAP_THROTTLE")):
@@ -630,8 +635,8 @@ class Vehicle:
         if exact is not None and self.armed and self.mode in (RoverMode.MANUAL, RoverMode.GUIDED):
             port_n = max(-curve.max_reverse_n, min(curve.max_forward_n, exact[0]))
             stbd_n = max(-curve.max_reverse_n, min(curve.max_forward_n, exact[1]))
-            pwm[port_servo] = int(round(1500 + 500 * curve.command(port_n)))
-            pwm[stbd_servo] = int(round(1500 + 500 * curve.command(stbd_n)))
+            pwm[port_servo] = esc_pwm(curve.command(port_n))
+            pwm[stbd_servo] = esc_pwm(curve.command(stbd_n))
             self.servo_pwm = pwm
             return port_n, stbd_n
         self.servo_pwm = pwm
@@ -662,6 +667,3 @@ class Vehicle:
         out = self.take_statustext() + self.outbox
         self.outbox = []
         return out
-
-    def describe(self) -> str:
-        return f"{mode_name(int(self.mode))} {'ARMED' if self.armed else 'disarmed'}"

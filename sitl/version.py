@@ -54,10 +54,6 @@ class RoverVersion:
         return "MAV_GCS_SYSID" if self.mav_namespace else "SYSID_MYGCS"
 
     @property
-    def arming_param(self) -> str:
-        return "ARMING_SKIPCHK" if self.mav_namespace else "ARMING_CHECK"
-
-    @property
     def flight_sw_version(self) -> int:
         """AUTOPILOT_VERSION.flight_sw_version: major, minor, patch, release type, a byte each."""
         return (self.major << 24) | (self.minor << 16) | (self.patch << 8) | RELEASE_TYPES[self.release]

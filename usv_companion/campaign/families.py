@@ -244,7 +244,7 @@ def moving_target(rng, k: int = 0) -> Layout:
 
 def realistic(rng, k: int = 0) -> Layout:
     p = _profile(rng, ("paper_hull", "workboat"), (0.6, 0.4))
-    L, D, V = p.scale_m, _distance(rng, p.scale_m), p.speed_cap_mps
+    L, D = p.scale_m, _distance(rng, p.scale_m)
     obs = [_near_line(rng, L, D, (0.3, 1.5))] + [_static(rng, L, D, a_range=(0.3, 1.5))
                                                    for _ in range(int(rng.integers(1, 6)))]
     obs += [_crosser(rng, p, D, turning=False, spinning=False, speed_range=(0.05, 0.3))

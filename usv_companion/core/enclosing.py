@@ -101,7 +101,7 @@ def _initial_weights(q: np.ndarray) -> np.ndarray:
     iterations; uniform weights remain the fallback when those points are collinear.
     """
     n = len(q)
-    idx = set()
+    idx: set[int] = set()
     for direction in ((1.0, 0.0), (0.0, 1.0), (1.0, 1.0), (1.0, -1.0)):
         s = q @ np.array(direction)
         idx.update((int(np.argmax(s)), int(np.argmin(s))))

@@ -60,6 +60,7 @@ class StateEstimator:
         if self.x is None:
             self.reset(t, pose)
             return self.state()
+        assert self.t is not None
         dt = t - self.t
         if dt > 0.0:
             self._predict(dt, f, T)
@@ -69,9 +70,11 @@ class StateEstimator:
 
     def state(self) -> tuple:
         """(north, east, yaw, vx, vy, omega, current_n, current_e) as floats."""
+        assert self.x is not None, "no pose yet"
         return tuple(self.x)
 
     def _predict(self, dt: float, f: float, T: float):
+        assert self.x is not None and self.P is not None
         p = self.model
         n, e, yaw, vx, vy, w, cn, ce = self.x
         c, s = math.cos(yaw), math.sin(yaw)
@@ -100,6 +103,7 @@ class StateEstimator:
 
     def _correct(self, pose: Pose):
         x, P = self.x, self.P
+        assert x is not None and P is not None
         y0, y1, y2 = pose.north - x[0], pose.east - x[1], wrap_angle(pose.yaw - x[2])
         (s00, s01, s02), (s10, s11, s12), (s20, s21, s22) = (P[:3, :3] + self._R).tolist()
         # closed-form inverse of the 3x3 innovation covariance

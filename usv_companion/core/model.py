@@ -1,4 +1,5 @@
-"""Planar vessel model: kinematics (paper Eq. 25) and body dynamics (Eq. 26, Table II).
+"""Planar vessel model: body dynamics (paper Eq. 26, Table II). The kinematics (Eq. 25) are
+written out where they are integrated (the simulated plant, the estimator).
 
 The drag terms use signed powers g_i(v) = sgn(v)|v|^alpha_i for all three axes (the paper writes
 v_x^alpha_1, which is undefined for v_x < 0; docs/paper-notes.md, 2.6). In NED, T > 0 turns the bow to starboard, so
@@ -63,30 +64,9 @@ def body_accelerations(p: ModelParams, vx: float, vy: float, w: float,
     return dvx, dvy, dw
 
 
-def body_to_ned(yaw: float, vx: float, vy: float) -> tuple[float, float]:
-    """Eq. 25: body velocities to (north, east) rates."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    return vx * c - vy * s, vx * s + vy * c
-
-
-def ned_to_body(yaw: float, vn: float, ve: float) -> tuple[float, float]:
-    """Inverse of Eq. 25: a global velocity expressed along the body axes."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    return vn * c + ve * s, -vn * s + ve * c
-
-
 def forces_to_wrench(port_n: float, starboard_n: float, separation_m: float) -> tuple[float, float]:
     """(surge force f, yaw moment T) of two propellers B apart (NED: port pushes bow to starboard)."""
     return port_n + starboard_n, (port_n - starboard_n) * separation_m / 2.0
-
-
-def state_derivative(p: ModelParams, state: tuple, f: float, T: float,
-                     current_n: float = 0.0, current_e: float = 0.0) -> tuple:
-    """d/dt of (north, east, yaw, vx, vy, omega); body velocities are relative to the water."""
-    _, _, yaw, vx, vy, w = state
-    dn, de = body_to_ned(yaw, vx, vy)
-    dvx, dvy, dw = body_accelerations(p, vx, vy, w, f, T)
-    return (dn + current_n, de + current_e, w, dvx, dvy, dw)
 
 
 def wrap_angle(a: float) -> float:

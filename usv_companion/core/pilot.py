@@ -85,6 +85,7 @@ class Pilot:
         cmd = ThrustCommand(alloc.port_n, alloc.starboard_n, vessel.thrusters.command(alloc.port_n),
                             vessel.thrusters.command(alloc.starboard_n))
         plan = self.planner.plan
+        assert plan is not None                    # set by the first update
         mode = "guard" if out.mode == "guard" else plan.kind
         status = Status(t=t, mode=mode, obstacle_id=plan.obstacle_id, direction=plan.direction,
                         desired_vn=F[0], desired_ve=F[1], surge_force_n=self._applied[0],

@@ -52,7 +52,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional
+from typing import Any, Optional
 
 import numpy as np
 
@@ -109,7 +109,7 @@ class Planner:
         self.config = config
         vessel = vessel if vessel is not None else Vessel()
         self.plan: Optional[Plan] = None
-        self._field = None
+        self._field: Any = None          # TargetField or LimitCycleField from the first update on
         self._blend: tuple[QuinticBlend, QuinticBlend] | None = None
         self._last_switch_t = -math.inf
         self._released_id: Optional[int] = None
@@ -383,7 +383,7 @@ class Planner:
         if cfg.barrier_rate <= 0.0:
             self._guarded = []
             return
-        active_id = self.plan.obstacle_id
+        active_id = self.plan.obstacle_id if self.plan is not None else None
         self._guarded = [(ob.inflated(cfg.barrier_margin_m), False) for ob in near if ob.id != active_id]
         if active is not None and active.id == active_id:
             self._guarded.append((active, True))

@@ -5,6 +5,8 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Sequence
 
 from .model import ModelParams, PAPER_MODEL
 
@@ -27,8 +29,14 @@ class ThrusterCurve:
             raise ValueError("thruster curve points must increase strictly in command and force")
         if cmds[0] < -1.0 or cmds[-1] > 1.0:
             raise ValueError("thruster curve commands must lie in [-1, 1]")
-        object.__setattr__(self, "_cmds", tuple(cmds))
-        object.__setattr__(self, "_forces", tuple(forces))
+
+    @cached_property
+    def _cmds(self) -> tuple[float, ...]:
+        return tuple(c for c, _ in self.points)
+
+    @cached_property
+    def _forces(self) -> tuple[float, ...]:
+        return tuple(f for _, f in self.points)
 
     @staticmethod
     def linear(max_forward_n: float, max_reverse_n: float) -> "ThrusterCurve":
@@ -51,7 +59,7 @@ class ThrusterCurve:
         return _interp(force_n, self._forces, self._cmds)
 
 
-def _interp(x: float, xs: list, ys: list) -> float:
+def _interp(x: float, xs: Sequence[float], ys: Sequence[float]) -> float:
     if x <= xs[0]:
         return ys[0]
     if x >= xs[-1]:

@@ -81,7 +81,7 @@ class Companion:
         self.log = DecisionLog(mission.logs.decisions)
         self.profile = make_profile(mission.output, mission.pilot.vessel, link.target_system, link.target_component)
         self.autopilot = AutopilotState(link.target_system, link.target_component)
-        self.pose_in = PoseInput(mission.inputs.pose)
+        self.pose_in = PoseInput(mission.inputs.pose, mission.inputs.attitude_max_age_s)
         self.gate = PoseGate(safety.max_speed_mps or plausible_speed_mps(mission.pilot.vessel),
                              safety.max_pose_jump_m)
         self.picture = Picture(mission, self.log, camera, clock=self.autopilot.clock)
@@ -334,7 +334,7 @@ class Companion:
         if eng.failsafe is not None:
             out += eng.leave_failsafe(t)
             self.control.resume()
-        target = self.picture.target.at(t)
+        target = self.picture.target.at(t, self.m.inputs.target_max_age_s)
         obstacles = self.picture.obstacles(t)
         res = self.control.step(t, pose, target, obstacles)
         scale = self.control.adapt()

@@ -13,6 +13,7 @@ from ..core.types import Pose, TargetState
 from ..mavlink import dialect as d
 from ..mavlink.messages import POSE_MESSAGES, BadMessage, global_to_local
 from .mission import Origin
+from .plausibility import MAX_OBJECT_SPEED_MPS
 
 #: a time_usec beyond ~30 years is UNIX epoch time, not time since boot
 _EPOCH_US = 10 ** 15
@@ -100,10 +101,6 @@ class VehicleClock:
             self.now, self._candidate = c[0], None
         return self.now
 
-    def plausible(self, t: float, tolerance_s: float) -> bool:
-        """True when a message time `t` agrees with the clock (or there is no clock yet)."""
-        return self.now is None or abs(t - self.now) <= tolerance_s
-
 
 class PoseInput:
     """Assembles (t, Pose) from the configured source; `feed` returns a pose newer than the
@@ -188,8 +185,8 @@ class TargetInput:
     def _set(self, t, lat, lon, vn, ve) -> bool:
         if not (-90e7 <= lat <= 90e7 and -180e7 <= lon <= 180e7):
             raise BadInput("target position out of range")
-        if abs(vn) > 50 or abs(ve) > 50:
-            raise BadInput("target velocity beyond 50 m/s")
+        if abs(vn) > MAX_OBJECT_SPEED_MPS or abs(ve) > MAX_OBJECT_SPEED_MPS:
+            raise BadInput(f"target velocity beyond {MAX_OBJECT_SPEED_MPS:g} m/s")
         n, e = global_to_local(self.origin.lat_deg, self.origin.lon_deg, lat / 1e7, lon / 1e7)
         self.state, self.t = TargetState(n, e, vn, ve), t
         return True

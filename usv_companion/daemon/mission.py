@@ -207,6 +207,8 @@ class InputConfig:
     obstacle_expiry_s: float = 3.0
     merge_touching: bool = True
     camera: Optional[dict] = None                    # raw `camera:` section (docs/camera.md)
+    attitude_max_age_s: float = 0.2                  # ATTITUDE older than this gives no heading
+    target_max_age_s: float = 5.0                    # a target not reported for this long is lost
 
 
 def _sources(v: Values):
@@ -246,6 +248,9 @@ INPUTS = Record(InputConfig, {
     "chart": Items(OBSTACLES.item, "static obstacles, as a scenario's `obstacles`", max_len=1000, unique="id"),
     "obstacle_expiry_s": Num("[0.01, 3600]", "s", "a track not reported for this long is dropped"),
     "merge_touching": Flag("ellipses closer than twice the inflation become one enclosing ellipse (Sec. 2.3)"),
+    "attitude_max_age_s": Num("(0, 10]", "s", "`local_position`, `global_position`: a position takes the heading of an "
+                              "ATTITUDE at most this far from it in time"),
+    "target_max_age_s": Num("(0, 3600]", "s", "a target (`follow_target`, `system`) not reported for this long is dropped"),
     "camera": Raw("the camera tracker (docs/camera.md); checked when the daemon starts it"),
 }, checks=[Check("{0} `system` needs {1}, `mission` needs {2}; a `camera` source needs {3}",
                  ("target", "target_system", "target_motion", "camera"), _sources)], make=_inputs)

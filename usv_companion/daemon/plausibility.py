@@ -144,15 +144,15 @@ def check_obstacle(ob: EllipseObstacle) -> None:
     if not (MIN_SEMI_AXIS_M <= ob.b <= ob.a <= MAX_SEMI_AXIS_M):
         raise BadMessage(f"obstacle semi-axes {ob.a:.6g}/{ob.b:.6g} outside [{MIN_SEMI_AXIS_M}, {MAX_SEMI_AXIS_M}] m")
     if math.hypot(ob.vn, ob.ve) > MAX_OBJECT_SPEED_MPS:
-        raise BadMessage("obstacle faster than 50 m/s")
+        raise BadMessage(f"obstacle faster than {MAX_OBJECT_SPEED_MPS:g} m/s")
     if abs(ob.turn_rate) > MAX_TURN_RATE_RAD_S:
-        raise BadMessage("obstacle turn rate beyond 10 rad/s")
+        raise BadMessage(f"obstacle turn rate beyond {MAX_TURN_RATE_RAD_S:g} rad/s")
 
 
 def check_target(state: TargetState) -> None:
     check_position(state.north, state.east, "target")
     if math.hypot(state.vn, state.ve) > MAX_OBJECT_SPEED_MPS:
-        raise BadMessage("target faster than 50 m/s")
+        raise BadMessage(f"target faster than {MAX_OBJECT_SPEED_MPS:g} m/s")
 
 
 def check_time(t: float, clock_now: Optional[float], what: str) -> None:

@@ -399,7 +399,7 @@ class _Estimator:
         cost = float(r @ r)
         lam = 1e-3
         it = 0
-        for it in range(1, iterations + 1):
+        for it in range(1, iterations + 1):  # noqa: B007 (the count is the result)
             J, r = self.jacobian(z)
             H, g = J.T @ J, J.T @ r
             # parameters held at a bound by the gradient stay out of this step

@@ -17,10 +17,9 @@ prior only sizes the flight; the fit does not depend on it.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Optional, Sequence
+from typing import Optional
 
 from ..core.vessel import Vessel
 from .excitation import (ExcitationConfig, ExcitationProgram, Manoeuvre, best_heading, centroid,
@@ -54,7 +53,7 @@ def _settle_time(vessel: Vessel, command: float, limit_s: float = 120.0) -> tupl
     f = v.thrusters.force(command)
     dt = 0.02
     speeds = []
-    for k in range(int(limit_s / dt)):
+    for _ in range(int(limit_s / dt)):
         p.step(dt, f, f)
         speeds.append(abs(p.state[3]))
     vss = speeds[-1]
@@ -217,10 +216,6 @@ def default_fence(vessel: Vessel) -> tuple:
     side = max(2.0 * (vss * (2.0 * t95 + 1.0) + 1.5 * coast + vessel.length_m) + 4.0 * vessel.length_m, 10.0)
     side = math.ceil(side / 5.0) * 5.0
     return rectangle(side, side)
-
-
-def with_manoeuvres(plan: Plan, manoeuvres: Sequence[Manoeuvre]) -> Plan:
-    return dataclasses.replace(plan, config=dataclasses.replace(plan.config, manoeuvres=tuple(manoeuvres)))
 
 
 def _deg(heading: float) -> float:

@@ -27,10 +27,6 @@ class HsvRange:
         hi = cv2.inRange(hsv, (self.h_lo, self.s_lo, self.v_lo), (179, self.s_hi, self.v_hi))
         return cv2.bitwise_or(lo, hi)
 
-    def contains(self, h: int, s: int, v: int) -> bool:
-        in_h = self.h_lo <= h <= self.h_hi if self.h_lo <= self.h_hi else (h >= self.h_lo or h <= self.h_hi)
-        return in_h and self.s_lo <= s <= self.s_hi and self.v_lo <= v <= self.v_hi
-
 
 #: Default colour classes, matched to the bundled SITL camera's palette. LEDs are bright and
 #: saturated; obstacle paints are reflective, so their ranges are wide in brightness.

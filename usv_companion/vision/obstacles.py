@@ -37,14 +37,6 @@ class EllipseFit:
     def grown(self, margin_m: float) -> "EllipseFit":
         return EllipseFit(self.north, self.east, self.a + margin_m, self.b + margin_m, self.orientation)
 
-    def contains(self, ne: np.ndarray, tol: float = 1e-9) -> np.ndarray:
-        """Which points (N, 2) lie inside (or on) the ellipse."""
-        ne = np.asarray(ne, float).reshape(-1, 2)
-        c, s = math.cos(self.orientation), math.sin(self.orientation)
-        dn, de = ne[:, 0] - self.north, ne[:, 1] - self.east
-        u, v = dn * c + de * s, -dn * s + de * c
-        return (u / self.a) ** 2 + (v / self.b) ** 2 <= 1.0 + tol
-
 
 def _from_shape(cn: float, ce: float, cov: np.ndarray) -> tuple[float, float, float, np.ndarray]:
     """Principal axes of a 2x2 (north, east) matrix: (major var, minor var, orientation, rotation)."""
