@@ -67,6 +67,7 @@ def test_a_scene_does_not_depend_on_the_count(tmp_path):
         assert f.read_bytes() == (tmp_path / "many" / f.name).read_bytes()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("family", sorted(FAMILIES))
 def test_every_scene_of_every_family_is_valid_and_feasible(tmp_path, family):
     m = generate(3, 6, tmp_path, families=[family])
@@ -87,6 +88,7 @@ def test_every_scene_of_every_family_is_valid_and_feasible(tmp_path, family):
             assert math.hypot(ob.vn, ob.ve) <= 0.5 * sc.pilot.planner.speed_cap_mps + 1e-9
 
 
+@pytest.mark.slow
 def test_families_cover_their_kinds(tmp_path):
     m = generate(2, 60, tmp_path, families=["degenerate", "crossing", "moving_target", "passage"])
     kinds = {(e["family"], e["kind"]) for e in m["scenes"]}

@@ -65,6 +65,7 @@ def mirror(scenario):
                                start_yaw=math.pi / 2 - scenario.start_yaw, obstacles=obstacles, target=target)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["paper_experiment", "paper_sim_case2"])
 def test_the_mirrored_scenario_gives_the_same_numbers(name):
     sc = load_scenario(SCENARIOS / f"{name}.yaml")
