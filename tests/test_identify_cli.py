@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import yaml
 
-from conftest import SCENARIOS, VESSELS
+from helpers import SCENARIOS, VESSELS
 from identify_support import COEFFICIENTS, daemon_logs, guessed, small_flight, standard_flight, vessel
 from usv_companion.cli import main
 from usv_companion.config import Section, load_scenario, load_vessel
@@ -14,6 +14,8 @@ from usv_companion.daemon.mission import load_mission
 from usv_companion.identify.check import compare
 from usv_companion.identify.flight import default_conditions, straight_run
 from usv_companion.identify.mission_file import excitation_from
+
+pytestmark = pytest.mark.slow          # plans, simulated flights and fits
 
 
 def _write_vessel(path, v, source=VESSELS / "paper_usv.yaml"):

@@ -4,7 +4,7 @@ it for good after a failsafe, and refuses a mission without a fence (sans I/O)."
 import pytest
 import yaml
 
-from conftest import VESSELS
+from helpers import VESSELS
 from test_daemon_companion import heartbeat, odometry, servo, thrust
 from test_architecture import _violations
 from usv_companion.config import ConfigError
@@ -114,7 +114,7 @@ def test_the_program_waits_for_arming_and_ends_when_the_operator_takes_over(tmp_
     while c.pilot.p.phase != "execute":
         t += 0.05
         c.on_message(odometry(t, 0.0, 0.0, 0.0), 0.0)
-    for k in range(20):
+    for _ in range(20):
         t += 0.05
         forces.append(thrust(c.on_message(odometry(t, 0.0, 0.0, 0.0), 0.0))[0].port_n)
     assert min(forces) > 0.0

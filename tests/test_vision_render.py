@@ -10,7 +10,7 @@ import pytest
 
 from sitl.camera import (PALETTE, CameraSettings, FrameWriter, OverheadRenderer, inscribed_rectangle,
                          target_heading)
-from test_vision_common import renderer, scenario
+from vision_support import renderer, scenario
 from usv_companion.core.types import EllipseObstacle, Pose
 from usv_companion.vision.colour import DEFAULT_COLOURS
 from usv_companion.vision.markers import find_blobs
@@ -80,7 +80,10 @@ def test_lighting_changes_reflective_surfaces_not_leds():
 def test_blur_vignetting_and_aruco_tag():
     sharp = renderer(noise_sigma=0.0).render(0.0, POSE)
     blurred = renderer(noise_sigma=0.0, blur_sigma_px=2.0).render(0.0, POSE)
-    lap = lambda im: cv2.Laplacian(cv2.cvtColor(im, cv2.COLOR_BGR2GRAY), cv2.CV_64F).var()
+
+    def lap(im):
+        return cv2.Laplacian(cv2.cvtColor(im, cv2.COLOR_BGR2GRAY), cv2.CV_64F).var()
+
     assert lap(blurred) < 0.5 * lap(sharp)
     vig = renderer(noise_sigma=0.0, vignetting=0.4).render(0.0, POSE)
     assert vig[2, 2].mean() < 0.75 * sharp[2, 2].mean()

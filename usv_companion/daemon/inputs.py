@@ -11,8 +11,9 @@ from typing import Optional
 
 from ..core.types import Pose, TargetState
 from ..mavlink import dialect as d
-from ..mavlink.messages import BadMessage, global_to_local
+from ..mavlink.messages import POSE_MESSAGES, BadMessage, global_to_local
 from .mission import Origin
+from .plausibility import MAX_OBJECT_SPEED_MPS
 
 #: a time_usec beyond ~30 years is UNIX epoch time, not time since boot
 _EPOCH_US = 10 ** 15
@@ -20,21 +21,6 @@ _EPOCH_US = 10 ** 15
 
 class BadInput(BadMessage):
     """A message field that must not be used."""
-
-
-#: the messages each pose source is assembled from (position first; ATTITUDE gives the heading
-#: of the position messages and the vehicle clock that stamps camera poses)
-POSE_MESSAGES: dict[str, tuple[str, ...]] = {
-    "odometry": ("ODOMETRY",),
-    "local_position": ("LOCAL_POSITION_NED", "ATTITUDE"),
-    "global_position": ("GLOBAL_POSITION_INT", "ATTITUDE"),
-    "camera": ("ATTITUDE",),
-}
-
-
-def pose_message_ids(source: str) -> tuple[int, ...]:
-    """MAVLink ids of `POSE_MESSAGES[source]` (the streams the daemon asks the autopilot for)."""
-    return tuple(getattr(d, f"MAVLINK_MSG_ID_{name}") for name in POSE_MESSAGES.get(source, ()))
 
 
 def _finite(*values: float):
@@ -114,10 +100,6 @@ class VehicleClock:
                 self.reboots += 1                # the autopilot restarted: follow its clock
             self.now, self._candidate = c[0], None
         return self.now
-
-    def plausible(self, t: float, tolerance_s: float) -> bool:
-        """True when a message time `t` agrees with the clock (or there is no clock yet)."""
-        return self.now is None or abs(t - self.now) <= tolerance_s
 
 
 class PoseInput:
@@ -203,8 +185,8 @@ class TargetInput:
     def _set(self, t, lat, lon, vn, ve) -> bool:
         if not (-90e7 <= lat <= 90e7 and -180e7 <= lon <= 180e7):
             raise BadInput("target position out of range")
-        if abs(vn) > 50 or abs(ve) > 50:
-            raise BadInput("target velocity beyond 50 m/s")
+        if abs(vn) > MAX_OBJECT_SPEED_MPS or abs(ve) > MAX_OBJECT_SPEED_MPS:
+            raise BadInput(f"target velocity beyond {MAX_OBJECT_SPEED_MPS:g} m/s")
         n, e = global_to_local(self.origin.lat_deg, self.origin.lon_deg, lat / 1e7, lon / 1e7)
         self.state, self.t = TargetState(n, e, vn, ve), t
         return True

@@ -23,7 +23,7 @@ from ..mavlink.modes import RoverMode, mode_number
 from ..identify.excitation import ExcitationConfig
 from ..identify.mission_file import excitation_from
 from ..scenario import TargetMotion
-from .profile_names import PROFILES
+from ..config.profiles import PROFILES
 
 POSE_SOURCES = ("odometry", "local_position", "global_position", "camera")
 TARGET_SOURCES = ("follow_target", "system", "mission", "camera")
@@ -214,6 +214,8 @@ class InputConfig:
     obstacle_expiry_s: float = 3.0
     merge_touching: bool = False      # the safe planner merges its planning ellipses itself
     camera: Optional[dict] = None                    # raw `camera:` section (docs/camera.md)
+    attitude_max_age_s: float = 0.2                  # ATTITUDE older than this gives no heading
+    target_max_age_s: float = 5.0                    # a target not reported for this long is lost
 
 
 def _sources(v: Values):
@@ -256,6 +258,9 @@ INPUTS = Record(InputConfig, {
                            "inflation become one enclosing ellipse (Sec. 2.3 literally). Off by default: the safe "
                            "planner merges its planning ellipses (`planner.merge_touching`), and not while the "
                            "vessel or the target is inside the enclosure"),
+    "attitude_max_age_s": Num("(0, 10]", "s", "`local_position`, `global_position`: a position takes the heading of an "
+                              "ATTITUDE at most this far from it in time"),
+    "target_max_age_s": Num("(0, 3600]", "s", "a target (`follow_target`, `system`) not reported for this long is dropped"),
     "camera": Raw("the camera tracker (docs/camera.md); checked when the daemon starts it"),
 }, checks=[Check("{0} `system` needs {1}, `mission` needs {2}; a `camera` source needs {3}",
                  ("target", "target_system", "target_motion", "camera"), _sources)], make=_inputs)
