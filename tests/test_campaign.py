@@ -188,6 +188,7 @@ def test_ci_campaign_runs_every_scene_and_the_report_matches_the_records(ci_camp
         assert (results / png).read_bytes()[:4] == b"\x89PNG"
 
 
+@pytest.mark.slow
 def test_ci_campaign_meets_the_safety_acceptance(ci_campaign):
     """Issue 9's figures on the CI campaign: no collision by truth (hull or point), at least
     98 % caught, no flicker, nothing non-finite. The failing scenes are named."""

@@ -10,7 +10,7 @@ import dataclasses
 
 import pytest
 
-from conftest import SCENARIOS
+from helpers import SCENARIOS
 from test_daemon_companion import odometry, wire
 from test_daemon_safety import MANUAL, commands, fly, make, param, ready, texts
 from usv_companion.config import ConfigError, load_scenario
