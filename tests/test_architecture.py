@@ -82,14 +82,15 @@ def test_the_checker_sees_a_violation(tmp_path):
 ALLOWED = {
     "usv_companion.core": set(),
     "usv_companion.paths": set(),
+    "usv_companion.extras": set(),
     "usv_companion.scenario": {"usv_companion.core"},
-    "usv_companion.plotting": {"usv_companion.core"},
+    "usv_companion.plotting": {"usv_companion.core", "usv_companion.extras"},
     "usv_companion.mavlink": {"usv_companion.core"},
     "usv_companion.config": {"usv_companion.core", "usv_companion.scenario"},
     "usv_companion.simulation": {"usv_companion.core", "usv_companion.scenario"},
-    "usv_companion.vision": {"usv_companion.core", "usv_companion.config"},
-    "usv_companion.identify": {"usv_companion.core", "usv_companion.scenario", "usv_companion.mavlink",
-                               "usv_companion.config", "usv_companion.simulation"},
+    "usv_companion.vision": {"usv_companion.core", "usv_companion.extras", "usv_companion.config"},
+    "usv_companion.identify": {"usv_companion.core", "usv_companion.extras", "usv_companion.scenario",
+                               "usv_companion.mavlink", "usv_companion.config", "usv_companion.simulation"},
     "usv_companion.campaign": {"usv_companion.core", "usv_companion.paths", "usv_companion.scenario",
                                "usv_companion.config", "usv_companion.simulation"},
     "usv_companion.daemon": {"usv_companion.core", "usv_companion.paths", "usv_companion.scenario",
@@ -99,8 +100,8 @@ ALLOWED = {
                           "usv_companion.plotting", "usv_companion.mavlink", "usv_companion.config",
                           "usv_companion.simulation", "usv_companion.vision", "usv_companion.identify",
                           "usv_companion.campaign", "usv_companion.daemon"},
-    "sitl": {"usv_companion.core", "usv_companion.scenario", "usv_companion.mavlink", "usv_companion.config",
-             "usv_companion.simulation", "usv_companion.vision"},
+    "sitl": {"usv_companion.core", "usv_companion.extras", "usv_companion.scenario", "usv_companion.mavlink",
+             "usv_companion.config", "usv_companion.simulation", "usv_companion.vision"},
 }
 
 
