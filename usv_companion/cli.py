@@ -1,6 +1,7 @@
 """`usv-companion` command line: simulate (offline closed loop) and the daemon's commands.
 
-Exit codes: 0 ran, 2 bad input (the message names the file and key), 1 internal error.
+Exit codes: 0 ran, 2 bad input (the message names the file and key) or a missing extra (named), 1 internal
+error.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import sys
 from pathlib import Path
 
 from .config import ConfigError, load_scenario
+from .extras import MissingExtra
 from .config.profiles import PROFILES
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT = 0, 1, 2
@@ -98,6 +100,9 @@ def main(argv=None) -> int:
             return campaign_main(args)
     except ConfigError as exc:
         print(f"usv-companion: bad input: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except MissingExtra as exc:
+        print(f"usv-companion: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         return EXIT_INTERNAL

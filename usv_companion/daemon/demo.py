@@ -132,9 +132,16 @@ def run_demo(scenario_path: Path, out_dir: Path, speedup: float = 5.0, lockstep:
               "decisions": str(out_dir / f"{scenario_path.stem}.jsonl"), "truth": str(truth_path)}
     result["trajectories"] = [r for r in _records(Path(result["decisions"])) if r.get("type") == "switch"]
     if plot and Path(result["decisions"]).exists():
-        from .plotlog import plot_log
-        result["plot"] = str(out_dir / f"{scenario_path.stem}.png")
-        plot_log(Path(result["decisions"]), Path(result["plot"]), truth_path if truth_path.exists() else None)
+        from ..extras import MissingExtra
+        try:
+            from .plotlog import plot_log
+            plot_log(Path(result["decisions"]), out_dir / f"{scenario_path.stem}.png",
+                     truth_path if truth_path.exists() else None)
+            result["plot"] = str(out_dir / f"{scenario_path.stem}.png")
+        except MissingExtra as exc:          # the run itself is what the demo judges
+            result["plot_skipped"] = str(exc)
+            if not quiet:
+                print(f"plot skipped: {exc}", file=sys.stderr)
     ok = bool(result["caught"]) and not result["collided"]
     return (0 if ok else 1), result
 
