@@ -11,6 +11,7 @@ import csv
 import json
 import logging
 import sys
+import traceback
 from pathlib import Path
 
 from .config import ConfigError, load_scenario
@@ -108,7 +109,9 @@ def main(argv=None) -> int:
         return EXIT_INTERNAL
     except Exception as exc:  # the CLI boundary: report, never a bare traceback for users
         logging.getLogger(__name__).debug("internal error", exc_info=True)
-        print(f"usv-companion: internal error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        where = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
+        at = f" (at {Path(where.filename).name}:{where.lineno} in {where.name}; -v for the traceback)" if where else ""
+        print(f"usv-companion: internal error: {type(exc).__name__}: {exc}{at}", file=sys.stderr)
         return EXIT_INTERNAL
     return EXIT_INTERNAL
 
