@@ -26,6 +26,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from .enclosing import enclose_ellipses, touching_groups
 from .geometry import normalised
 from .types import EllipseObstacle
@@ -52,13 +54,41 @@ class Merger:
         self.samples, self.tol = samples, tol
         self._cache: dict[tuple[int, ...], _Cached] = {}
         self.enclosures_computed = 0
+        # speed only (the answers are those of a full computation): the groups of the last
+        # inflated list with touching_groups' pair cache, each split group's touching pairs,
+        # and the last answer with the vessel-inside tests it depended on (`_replay`)
+        self._groups_of: list[EllipseObstacle] | None = None
+        self._groups: list[list[int]] = []
+        self._pairs: dict = {}
+        self._touching: dict = {}
+        self._trace: list | None = None
+        self._last = None
 
     def plan(self, inflated: list[EllipseObstacle], north: float, east: float,
              target_north: float, target_east: float) -> list[PlanningEllipse]:
         """Planning ellipses for `inflated` (already inflated), in a deterministic order. A
         group is not merged while its enclosing ellipse holds the vessel or the target (but
-        none of its members does the target: the way to it lies between them)."""
-        groups = touching_groups(inflated, 0.5 * self.gap_m)
+        none of its members does the target: the way to it lies between them). The list is
+        the caller's to read, not to change (the same list comes back while nothing changed)."""
+        last = self._last
+        if last is not None and last[1] == target_north and last[2] == target_east \
+                and (last[0] is inflated or last[0] == inflated) and last[3].holds(north, east):
+            return last[4]
+        if self._groups_of is None or not (self._groups_of is inflated or self._groups_of == inflated):
+            self._groups = touching_groups(inflated, 0.5 * self.gap_m, self._pairs)
+            self._groups_of = inflated
+        computed, self._trace = self.enclosures_computed, []
+        self._touching_used = {}
+        out = self._plan(self._groups, inflated, north, east, target_north, target_east)
+        self._touching = self._touching_used
+        # the same inputs with every vessel-inside test answered alike give this answer again,
+        # unless an enclosure was computed anew (the next call carries it along: `_moved`)
+        self._last = (inflated, target_north, target_east, _Trace(self._trace), out) \
+            if self.enclosures_computed == computed else None
+        self._trace = None
+        return out
+
+    def _plan(self, groups, inflated, north, east, target_north, target_east) -> list[PlanningEllipse]:
         out: list[PlanningEllipse] = []
         live = set()
         for g in groups:
@@ -70,7 +100,7 @@ class Merger:
             key = tuple(o.id for o in members)
             live.add(key)
             enc = self._enclosure(key, members)
-            if not _holds(enc, members, north, east, target_north, target_east):
+            if not self._holds(enc, members, north, east, target_north, target_east):
                 out.append(PlanningEllipse(enc, key))
                 continue
             for part in self._split(members, north, east, target_north, target_east, live):
@@ -80,7 +110,7 @@ class Merger:
                 pkey = tuple(o.id for o in part)
                 live.add(pkey)
                 penc = self._enclosure(pkey, part)
-                if _holds(penc, part, north, east, target_north, target_east):
+                if self._holds(penc, part, north, east, target_north, target_east):
                     out.extend(PlanningEllipse(o, (o.id,)) for o in part)
                 else:
                     out.append(PlanningEllipse(penc, pkey))
@@ -101,19 +131,27 @@ class Merger:
                 i = parent[i]
             return i
 
-        for i in range(n):
-            for j in range(i + 1, n):
-                pair = (members[i], members[j])
-                if len(touching_groups(list(pair), 0.5 * self.gap_m)) != 1:
-                    continue
-                key = (pair[0].id, pair[1].id)
-                live.add(key)
-                if not _holds(self._enclosure(key, pair), pair, north, east, target_north, target_east):
-                    parent[root(j)] = root(i)
+        pairs = self._touching.get(members)
+        if pairs is None:
+            pairs = [(i, j) for i in range(n) for j in range(i + 1, n)
+                     if len(touching_groups([members[i], members[j]], 0.5 * self.gap_m)) == 1]
+        self._touching_used[members] = pairs
+        for i, j in pairs:
+            pair = (members[i], members[j])
+            key = (pair[0].id, pair[1].id)
+            live.add(key)
+            if not self._holds(self._enclosure(key, pair), pair, north, east, target_north, target_east):
+                parent[root(j)] = root(i)
         parts: dict[int, list[EllipseObstacle]] = {}
         for i in range(n):
             parts.setdefault(root(i), []).append(members[i])
         return [tuple(p) for p in sorted(parts.values(), key=lambda p: p[0].id)]
+
+    def _holds(self, enc: EllipseObstacle, members, north: float, east: float, tn: float, te: float) -> bool:
+        """`_holds`, noting the vessel-inside test for `_Trace`."""
+        inside = _inside(enc, north, east)
+        self._trace.append((enc, inside))
+        return inside or (_inside(enc, tn, te) and not any(_inside(o, tn, te) for o in members))
 
     def _enclosure(self, key: tuple[int, ...], members: tuple[EllipseObstacle, ...]) -> EllipseObstacle:
         c = self._cache.get(key)
@@ -125,6 +163,34 @@ class Merger:
         self._cache[key] = _Cached(members, enc)
         self.enclosures_computed += 1
         return enc
+
+
+class _Trace:
+    """The vessel-inside tests one `Merger.plan` made, (enclosure, answer) in order: `holds`
+    is True when a vessel at (north, east) gets every answer alike (the same arithmetic as
+    `_inside`, elementwise; numpy for many)."""
+
+    def __init__(self, tests: list):
+        self.tests = tests
+        if len(tests) > 8:
+            obs = [t[0] for t in tests]
+            self.north = np.array([o.north for o in obs])
+            self.east = np.array([o.east for o in obs])
+            self.cos = np.array([math.cos(o.orientation) for o in obs])
+            self.sin = np.array([math.sin(o.orientation) for o in obs])
+            self.msin = -self.sin
+            self.a = np.array([o.a for o in obs])
+            self.b = np.array([o.b for o in obs])
+            self.expected = np.array([t[1] for t in tests], dtype=bool)
+
+    def holds(self, north: float, east: float) -> bool:
+        if len(self.tests) <= 8:
+            return all(_inside(enc, north, east) == inside for enc, inside in self.tests)
+        x1, x2 = north - self.north, east - self.east
+        u = (self.cos * x1 + self.sin * x2) / self.a
+        v = (self.msin * x1 + self.cos * x2) / self.b
+        with np.errstate(all="ignore"):
+            return bool(np.array_equal(u * u + v * v <= 1.0, self.expected))
 
 
 def _moved(c: _Cached, now: tuple[EllipseObstacle, ...]):
