@@ -63,6 +63,7 @@ from .obstacles import ObstacleSet
 from .prediction import blocking_entry, rotation_sense
 from .ramps import QuinticBlend, QuinticRamp
 from .safety import BarrierFilter, braking_rate
+from .scan_cache import BlockingIndex, InflationCache, WatchIndex
 from .types import EllipseObstacle, TargetState
 from .vessel import Vessel
 
@@ -136,6 +137,11 @@ class Planner:
         self.members: dict[int, tuple[int, ...]] = {}              # planning id -> obstacle ids
         self.keep_sense_gap_m = 2.0 * vessel.length_m + 2.0 * self.clearance_m
         self.cycle_yaw_rate = config.cycle_turn_fraction * max_yaw_rate(vessel)
+        self._inflation = InflationCache(
+            config.inflation_m, lambda ob: self.clearance_m + self._lead_s * math.hypot(ob.vn, ob.ve),
+            _clearance_for, self._swept)
+        self._blocking: Optional[BlockingIndex] = None
+        self._watching: Optional[WatchIndex] = None
 
     # --- the field in force ---------------------------------------------------------------
     def desired(self, north: float, east: float, t: float) -> tuple[float, float]:
@@ -281,24 +287,27 @@ class Planner:
         """(blocking (planning ellipse, entry m, relative direction) triples, the current
         planning ellipse, the hull-inflated obstacles for the safety filter)."""
         cfg = self.config
-        hull = [ob.inflated(cfg.inflation_m) for ob in obstacles]
-        inflated = [self._swept(ob.inflated(_clearance_for(ob, self.clearance_m + self._lead_s * math.hypot(ob.vn, ob.ve),
-                                                           target))) for ob in hull]
+        # hull = [ob.inflated(inflation_m)], inflated = [swept(hull + clearance_for(...))],
+        # kept per obstacle while it is unchanged (scan_cache)
+        hull, inflated = self._inflation.prepare(obstacles, target)
         if self._merger is not None:
             planning = self._merger.plan(inflated, north, east, target.north, target.east)
         else:
             from .merging import PlanningEllipse
             planning = [PlanningEllipse(ob, (ob.id,)) for ob in inflated]
-        self.members = {p.ellipse.id: p.members for p in planning}
+        index = self._blocking
+        if index is None or index.planning is not planning:
+            index = self._blocking = BlockingIndex(planning, cfg.reengage_shrink)
+            self.members = {p.ellipse.id: p.members for p in planning}
         current = self.plan.obstacle_id if self.plan is not None else None
-        hits, cur_ob = [], None
-        for p in planning:
-            ob = p.ellipse
-            if ob.id == current:
-                cur_ob = ob
+        i = index.ids.get(current)
+        cur_ob = planning[i].ellipse if i is not None else None
+        hits = []
+        tn, te = target.north, target.east
+        for i in index.candidates(north, east, tn, te, cfg.speed_cap_mps <= 0.0 or cfg.horizon_s <= 0.0):
+            ob = planning[i].ellipse
             shrink = cfg.reengage_shrink if ob.id == self._released_id else 1.0
-            hit = blocking_entry(ob, north, east, target.north, target.east, cfg.speed_cap_mps,
-                                 cfg.horizon_s, shrink)
+            hit = blocking_entry(ob, north, east, tn, te, cfg.speed_cap_mps, cfg.horizon_s, shrink)
             if hit is not None:
                 hits.append((ob, hit[0], (hit[1], hit[2])))
         return hits, cur_ob, hull
@@ -389,7 +398,12 @@ class Planner:
         vessel (inflated by its margin), and the active one, which it acts on only from inside
         (to steer out faster than the limit-cycle field's own outward drift, Remark 4)."""
         if self.safe:
-            self.barrier.watch(t, north, east, near, self._vel)
+            b = self.barrier
+            w = self._watching
+            if w is None or (w.hull is not near and w.hull != near):
+                w = self._watching = WatchIndex(near, b.margin_m, b.speed_cap, b.rate, b.lookahead_s)
+            lead = math.hypot(self._vel[0] * b.lookahead_s, self._vel[1] * b.lookahead_s)
+            b.watch(t, north, east, w.candidates(north, east, lead), self._vel)
             return
         cfg = self.config
         self._guard_t = t
