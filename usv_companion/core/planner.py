@@ -307,7 +307,8 @@ class Planner:
         for i in index.candidates(north, east, tn, te, cfg.speed_cap_mps <= 0.0 or cfg.horizon_s <= 0.0):
             ob = planning[i].ellipse
             shrink = cfg.reengage_shrink if ob.id == self._released_id else 1.0
-            hit = blocking_entry(ob, north, east, tn, te, cfg.speed_cap_mps, cfg.horizon_s, shrink)
+            hit = blocking_entry(ob, north, east, tn, te, cfg.speed_cap_mps, cfg.horizon_s, shrink,
+                                 index.cs[i], index.moving_of[i])
             if hit is not None:
                 hits.append((ob, hit[0], (hit[1], hit[2])))
         return hits, cur_ob, hull

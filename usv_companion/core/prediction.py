@@ -38,26 +38,27 @@ def is_moving(ob: EllipseObstacle) -> bool:
 
 
 def blocking_entry(ob: EllipseObstacle, north: float, east: float, tn: float, te: float,
-                   speed: float, horizon_s: float, shrink: float = 1.0
+                   speed: float, horizon_s: float, shrink: float = 1.0, cs=None, moving=None
                    ) -> Optional[tuple[float, float, float]]:
     """(entry distance m, relative direction north, east) if `ob` blocks, else None.
 
     `shrink` scales the semi-axes for the test (a just-released obstacle re-engages only on a
     slightly smaller ellipse). Rules of `blocks`: an ellipse holding the target never blocks;
-    one holding the vessel blocks only while the relative motion points further in.
+    one holding the vessel blocks only while the relative motion points further in. `cs`
+    (cos, sin of the orientation) and `moving` (`is_moving(ob)`) may be given precomputed.
     """
     dn, de = tn - north, te - east
     los = math.hypot(dn, de)
     if los == 0.0:
         return None
-    c, s = math.cos(ob.orientation), math.sin(ob.orientation)
+    c, s = cs if cs is not None else (math.cos(ob.orientation), math.sin(ob.orientation))
     a, b = ob.a * shrink, ob.b * shrink
     x1, x2 = north - ob.north, east - ob.east
     y1, y2 = tn - ob.north, te - ob.east
     ut, vt = (c * y1 + s * y2) / a, (-s * y1 + c * y2) / b
     if ut * ut + vt * vt <= 1.0:
         return None                                 # the target is inside: it cannot be avoided
-    if speed <= 0.0 or horizon_s <= 0.0 or not is_moving(ob):
+    if speed <= 0.0 or horizon_s <= 0.0 or not (is_moving(ob) if moving is None else moving):
         u0, v0 = (c * x1 + s * x2) / a, (-s * x1 + c * x2) / b
         entry = unit_disc_entry(u0, v0, ut, vt)
         if entry is None or not _points_in(u0, v0, ut - u0, vt - v0, entry):

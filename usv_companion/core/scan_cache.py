@@ -101,13 +101,15 @@ class BlockingIndex:
         self.planning = planning
         obs = [p.ellipse for p in planning]
         self.ids = {ob.id: i for i, ob in enumerate(obs)}
+        self.cs = [(math.cos(o.orientation), math.sin(o.orientation)) for o in obs]
+        self.moving_of = [is_moving(o) for o in obs]
         self.vector = len(obs) > VECTORISE_ABOVE
         if self.vector:
             self.n = np.array([o.north for o in obs])
             self.e = np.array([o.east for o in obs])
             r = np.array([max(o.a, o.b) for o in obs]) * max(shrink_max, 1.0)
             self.r2 = (r * (1.0 + _SLACK) + _SLACK) ** 2
-            self.moving = np.array([is_moving(o) for o in obs], dtype=bool)
+            self.moving = np.array(self.moving_of, dtype=bool)
 
     def candidates(self, north: float, east: float, tn: float, te: float, all_static: bool):
         """Indices (ascending) that may block; all of them without the vector index."""
@@ -138,6 +140,15 @@ class WatchIndex:
         self.radius_m = radius_m
         self.vector = len(hull) > VECTORISE_ABOVE and rate > 0.0
         self._anchor = None
+        self.margin_m, self.rate, self.lookahead_s = margin_m, rate, lookahead_s
+        if not self.vector and rate > 0.0:
+            # watch's own test, term by term, with what does not change kept
+            self._terms = []
+            for ob in hull:
+                e = ob.inflated(margin_m)
+                closing = speed_cap + math.hypot(e.vn, e.ve)
+                self._terms.append((ob, e.north, e.east, math.cos(e.orientation), math.sin(e.orientation),
+                                    e.a, e.b, closing / rate, closing * lookahead_s))
         if self.vector:
             es = [ob.inflated(margin_m) for ob in hull]
             closing = np.array([speed_cap + math.hypot(e.vn, e.ve) for e in es])
@@ -153,7 +164,7 @@ class WatchIndex:
 
     def candidates(self, north: float, east: float, lead: float) -> list:
         if not self.vector:
-            return self.hull
+            return self._passing(north, east, lead)
         a = self._anchor
         if a is None or math.hypot(north - a[0], east - a[1]) > self.radius_m or lead > a[2]:
             bound = max(2.0 * lead, lead + 1.0)
@@ -165,3 +176,16 @@ class WatchIndex:
             self._anchor = (north, east, bound, [hull[i] for i in np.flatnonzero(keep).tolist()])
             a = self._anchor
         return a[3]
+
+    def _passing(self, north: float, east: float, lead: float) -> list:
+        """The hull obstacles that pass `BarrierFilter.watch`'s test (the same arithmetic)."""
+        if self.rate <= 0.0:
+            return self.hull
+        out, margin = [], self.margin_m
+        for ob, n, e, c, s, a, b, per_rate, per_look in self._terms:
+            x1, x2 = north - n, east - e
+            u, v = (c * x1 + s * x2) / a, (-s * x1 + c * x2) / b
+            lower = b * max(math.sqrt(u * u + v * v) - 1.0, 0.0)
+            if lower < per_rate + lead + per_look + margin:
+                out.append(ob)
+        return out
