@@ -14,11 +14,10 @@ the common part on the requested side of zero: |D| <= 2R when f <= 0, |D| <= 2F 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 
-@dataclass(frozen=True)
-class Allocation:
+class Allocation(NamedTuple):
     port_n: float
     starboard_n: float
     saturated: bool

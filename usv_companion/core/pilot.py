@@ -45,9 +45,12 @@ class Pilot:
 
     def step(self, t: float, pose: Pose, target: Optional[TargetState],
              obstacles: Sequence[EllipseObstacle] = ()) -> tuple[ThrustCommand, Status]:
-        _require_finite("t", t)
-        _require_finite("pose", pose.north, pose.east, pose.yaw)
-        if target is not None:
+        isfinite = math.isfinite
+        if not (isfinite(t) and isfinite(pose.north) and isfinite(pose.east) and isfinite(pose.yaw)):
+            _require_finite("t", t)
+            _require_finite("pose", pose.north, pose.east, pose.yaw)
+        if target is not None and not (isfinite(target.north) and isfinite(target.east)
+                                       and isfinite(target.vn) and isfinite(target.ve)):
             _require_finite("target", target.north, target.east, target.vn, target.ve)
         if self._t is not None and t <= self._t:
             if self._last is not None and t == self._t:
