@@ -108,15 +108,17 @@ class Tracker:
         if (image is None or not isinstance(image, np.ndarray) or image.ndim != 3 or image.shape[2] != 3
                 or image.dtype != np.uint8 or image.shape[0] < 16 or image.shape[1] < 16):
             return self._empty(t, index, {"invalid_frame"})
-        q = assess(image, self.config.quality)
-        if q.flags:
-            return self._empty(t, index, set(q.flags))
-        if self.calibration is None and not self._self_calibrate(image):
-            return self._empty(t, index, {"uncalibrated"})
         cfg = self.config
         h, w = image.shape[:2]
         s = min(1.0, cfg.search_width_px / w)
         small = cv2.resize(image, (max(1, round(w * s)), max(1, round(h * s))), interpolation=cv2.INTER_AREA) if s < 1 else image
+        # the quality checks run on a thumbnail: the search copy is one when it is as wide (one
+        # reduction of the frame instead of two, and no full-size grey conversion)
+        q = assess(small if small.shape[1] == min(cfg.quality.thumbnail_width_px, w) else image, cfg.quality)
+        if q.flags:
+            return self._empty(t, index, set(q.flags))
+        if self.calibration is None and not self._self_calibrate(image):
+            return self._empty(t, index, {"uncalibrated"})
         hsv_small = cv2.cvtColor(small, cv2.COLOR_BGR2HSV)
         flags: set = set()
         markers: dict = {}
