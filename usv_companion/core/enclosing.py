@@ -151,10 +151,20 @@ def overlaps(e1: EllipseObstacle, e2: EllipseObstacle, margin: float = 0.0) -> b
     point-to-ellipse distance of `core.geometry.signed_distance` decides.
     """
     e1, e2 = e1.inflated(margin), e2.inflated(margin)
-    c, m = _in_unit_frame(e1, e2)
-    u, s, _ = np.linalg.svd(m)
-    image = EllipseObstacle(0, float(c[0]), float(c[1]), float(s[0]), max(float(s[1]), 1e-12),
-                            math.atan2(u[1, 0], u[0, 0]))
+    # e1 in e2's unit frame, {c + M w}, M = diag(1/a2, 1/b2) R(phi1 - phi2) diag(a1, b1); the
+    # image ellipse from M's singular values and left singular vector (2 x 2 closed form:
+    # scalar arithmetic costs a small fraction of numpy's inv and svd on such small matrices)
+    c2, s2 = math.cos(e2.orientation), math.sin(e2.orientation)
+    x1, x2 = e1.north - e2.north, e1.east - e2.east
+    cu, cv = (c2 * x1 + s2 * x2) / e2.a, (-s2 * x1 + c2 * x2) / e2.b
+    d = e1.orientation - e2.orientation
+    cd, sd = math.cos(d), math.sin(d)
+    p, q = cd * e1.a / e2.a, -sd * e1.b / e2.a
+    r, t = sd * e1.a / e2.b, cd * e1.b / e2.b
+    E, F, G, H = 0.5 * (p + t), 0.5 * (p - t), 0.5 * (r + q), 0.5 * (r - q)
+    big, small = math.hypot(E, H), math.hypot(F, G)
+    theta = 0.5 * (math.atan2(H, E) + math.atan2(G, F))
+    image = EllipseObstacle(0, cu, cv, big + small, max(abs(big - small), 1e-12), theta)
     return signed_distance(image, 0.0, 0.0) <= 1.0 + 1e-9
 
 
