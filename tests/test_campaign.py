@@ -16,7 +16,7 @@ from usv_companion.campaign.executors import Progress, plan, run_campaign
 from usv_companion.campaign.families import FAMILIES
 from usv_companion.campaign.feasibility import connected, problems
 from usv_companion.campaign.generate import generate
-from usv_companion.campaign.report import figures, summarise, write_report
+from usv_companion.campaign.report import figures
 from usv_companion.campaign.runner import comparable, plan_switches, run_scene
 from usv_companion.campaign.vessels import PROFILES
 from usv_companion.config import load_scenario
@@ -67,6 +67,7 @@ def test_a_scene_does_not_depend_on_the_count(tmp_path):
         assert f.read_bytes() == (tmp_path / "many" / f.name).read_bytes()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("family", sorted(FAMILIES))
 def test_every_scene_of_every_family_is_valid_and_feasible(tmp_path, family):
     m = generate(3, 6, tmp_path, families=[family])
@@ -87,6 +88,7 @@ def test_every_scene_of_every_family_is_valid_and_feasible(tmp_path, family):
             assert math.hypot(ob.vn, ob.ve) <= 0.5 * sc.pilot.planner.speed_cap_mps + 1e-9
 
 
+@pytest.mark.slow
 def test_families_cover_their_kinds(tmp_path):
     m = generate(2, 60, tmp_path, families=["degenerate", "crossing", "moving_target", "passage"])
     kinds = {(e["family"], e["kind"]) for e in m["scenes"]}
@@ -160,6 +162,7 @@ def test_progress_line_counts_and_eta():
 
 
 # --- the CI campaign --------------------------------------------------------------------------
+@pytest.mark.slow
 def test_ci_campaign_runs_every_scene_and_the_report_matches_the_records(ci_campaign):
     scenes, results = ci_campaign
     recs = [json.loads(p.read_text()) for p in sorted(results.glob("s11_*.json"))]
@@ -185,6 +188,7 @@ def test_ci_campaign_runs_every_scene_and_the_report_matches_the_records(ci_camp
         assert (results / png).read_bytes()[:4] == b"\x89PNG"
 
 
+@pytest.mark.slow
 def test_ci_campaign_meets_the_safety_acceptance(ci_campaign):
     """Issue 9's figures on the CI campaign: no collision by truth (hull or point), at least
     98 % caught, no flicker, nothing non-finite. The failing scenes are named."""
@@ -197,6 +201,7 @@ def test_ci_campaign_meets_the_safety_acceptance(ci_campaign):
         [k for k, m in ms.items() if not m["caught"]]
 
 
+@pytest.mark.slow
 def test_a_scene_run_twice_gives_identical_records(ci_campaign):
     scenes, results = ci_campaign
     f = sorted(scenes.glob("*_crossing.yaml"))[0]
@@ -204,6 +209,7 @@ def test_a_scene_run_twice_gives_identical_records(ci_campaign):
     assert comparable(again) == comparable(json.loads((results / f"{f.stem}.json").read_text()))
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_gives_the_local_records(ci_campaign, tmp_path):
     pytest.importorskip("dask.distributed")
     scenes, results = ci_campaign
@@ -220,6 +226,7 @@ def test_dask_local_cluster_gives_the_local_records(ci_campaign, tmp_path):
         assert comparable(a) == comparable(b), f.stem
 
 
+@pytest.mark.slow
 def test_resume_skips_done_and_reruns_corrupt_and_missing(ci_campaign, tmp_path):
     scenes, results = ci_campaign
     sub, out = tmp_path / "scenes", tmp_path / "results"
@@ -240,6 +247,7 @@ def test_resume_skips_done_and_reruns_corrupt_and_missing(ci_campaign, tmp_path)
         comparable(json.loads((results / f"{names[0]}.json").read_text()))
 
 
+@pytest.mark.slow
 def test_bad_input_gets_a_clear_error(tmp_path):
     r = cli("campaign", "run", tmp_path / "nowhere", "--out", tmp_path / "r")
     assert r.returncode == 2 and "is not a folder of scenes" in r.stderr

@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from conftest import SCENARIOS
+from helpers import SCENARIOS
 from usv_companion.config import load_scenario
 from usv_companion.core.pilot import Pilot, PilotConfig
 from usv_companion.core.types import EllipseObstacle, Pose, TargetState
@@ -65,6 +65,7 @@ def mirror(scenario):
                                start_yaw=math.pi / 2 - scenario.start_yaw, obstacles=obstacles, target=target)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["paper_experiment", "paper_sim_case2"])
 def test_the_mirrored_scenario_gives_the_same_numbers(name):
     sc = load_scenario(SCENARIOS / f"{name}.yaml")

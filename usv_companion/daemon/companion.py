@@ -39,13 +39,13 @@ from typing import Iterable, Optional
 
 from ..core.types import Status, ThrustCommand
 from ..mavlink import dialect as d
-from ..mavlink.messages import BadMessage, global_to_local, local_to_global, param_name, statustext
+from ..mavlink.messages import BadMessage, global_to_local, local_to_global, param_name, pose_message_ids, statustext
 from ..mavlink.modes import mode_name
 from .autopilot import AutopilotState
 from .control import MIN_THRUST_SCALE, ControlStep
 from .engagement import Engagement, Update
 from .handshake import Handshake
-from .inputs import PoseInput, pose_message_ids
+from .inputs import PoseInput
 from .lag import LagMeter
 from .mission import Mission, Origin
 from .outputs import Outgoing, make_profile
@@ -81,7 +81,7 @@ class Companion:
         self.log = DecisionLog(mission.logs.decisions)
         self.profile = make_profile(mission.output, mission.pilot.vessel, link.target_system, link.target_component)
         self.autopilot = AutopilotState(link.target_system, link.target_component)
-        self.pose_in = PoseInput(mission.inputs.pose)
+        self.pose_in = PoseInput(mission.inputs.pose, mission.inputs.attitude_max_age_s)
         self.gate = PoseGate(safety.max_speed_mps or plausible_speed_mps(mission.pilot.vessel),
                              safety.max_pose_jump_m)
         self.picture = Picture(mission, self.log, camera, clock=self.autopilot.clock)
@@ -335,7 +335,7 @@ class Companion:
         if eng.failsafe is not None:
             out += eng.leave_failsafe(t)
             self.control.resume()
-        target = self.picture.target.at(t)
+        target = self.picture.target.at(t, self.m.inputs.target_max_age_s)
         obstacles = self.picture.obstacles(t)
         res = self.control.step(t, pose, target, obstacles)
         scale = self.control.adapt()
