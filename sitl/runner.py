@@ -258,6 +258,9 @@ class Runner:
             self.vehicle.bad("handler_error", f"{msg.get_type()}: {exc!r}")
             log.exception("handler error")
             replies = []
+        # what the message changed (mode, arming, parameters) must show in what is built now:
+        # the messages built earlier from this snapshot said the vehicle as it was
+        self._memo = {}
         t = self.world.t_us
         for r in replies:
             if isinstance(r, int):

@@ -237,3 +237,14 @@ def test_run_command_flies_and_stops_on_sigterm(tmp_path):
     import re
     line = [ln for ln in err.splitlines() if "dropped:" in ln][-1]
     assert int(re.search(r"dropped: (\d+)", line).group(1)) >= 50 and "foreign_datagrams 50" in line, line
+
+
+def test_guided_velocity_on_the_bundled_sitl_catches_the_target(tmp_path):
+    """Issue 10 follow-up: in lockstep the SITL answered the daemon's request for a heartbeat
+    (sent when GUIDED was accepted) with the heartbeat it had built before the mode change
+    (MANUAL, disarmed): the daemon took that for the operator's mode change and held for good."""
+    code, res = run_demo(SCENARIOS / "ardupilot_motorboat.yaml", tmp_path, lockstep=True, quiet=True,
+                         plot=False, profile="guided_velocity")
+    assert not any(k.startswith("held") for k in res["daemon_counters"]), res["daemon_counters"]
+    assert res["caught"] and not res["collided"], res
+    assert code == 0
