@@ -138,6 +138,10 @@ def test_geofence_holds(comp):
     assert point_in_polygon(0, 0, [(-1, -1), (-1, 1), (1, 1), (1, -1)])
 
 
+def commands_of(out, cmd):
+    return [o.msg for o in out if o.msg.get_type() == "COMMAND_LONG" and o.msg.command == cmd]
+
+
 def test_setup_requests_streams_home_mode_and_arming():
     sc = load_scenario(SCENARIOS / "paper_sim_case2.yaml")
     c = Companion(mission_for(sc, "udpin:127.0.0.1:1"))
@@ -157,6 +161,8 @@ def test_setup_requests_streams_home_mode_and_arming():
     out = c.on_tick(1.0)
     assert any(o.msg.get_type() == "COMMAND_LONG" and o.msg.command == d.MAV_CMD_DO_SET_MODE for o in out)
     out = c.on_message(heartbeat(armed=False, mode=0), 0.0) + c.on_tick(5.0)
+    assert not commands_of(out, d.MAV_CMD_COMPONENT_ARM_DISARM)    # no pose yet: no arming
+    out = c.on_message(odometry(0.1, 0.0, 0.0, 0.8), 6.0) + c.on_tick(6.0)
     assert (d.MAV_CMD_COMPONENT_ARM_DISARM, 1.0) in {(o.msg.command, o.msg.param1) for o in out
                                                       if o.msg.get_type() == "COMMAND_LONG"}
 

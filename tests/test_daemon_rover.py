@@ -69,6 +69,7 @@ def test_item2_a_parameter_that_never_comes_falls_back_loudly():
     values["RC1_DZ"] = 30.0
     for name, value in values.items():
         c.on_message(param(name, value), 0.0)
+    c.on_message(odometry(0.0, 0.0, 0.0, 0.8), 0.0)                    # (arming also waits for a pose)
     out = []
     for i in range(1, 40):
         out += c.on_tick(0.5 * i)

@@ -95,13 +95,15 @@ class Pilot:
         self._last = (cmd, status)
         return cmd, status
 
-    def set_applied(self, port_n: float, starboard_n: float) -> None:
+    def set_applied(self, port_n: float, starboard_n: float, saturated: bool = True) -> None:
         """The propellers got other forces than the last step's command (an output stage
-        limited it): the estimator predicts the next pose with these, and the controller counts
-        the step as saturated (its integrators do not wind up on thrust that was not given)."""
+        limited or filtered it): the estimator predicts the next pose with these; with
+        `saturated` (a limit) the controller counts the step as saturated (its integrators do
+        not wind up on thrust that was not given), without it (a filter that only delays the
+        command) the integrators go on."""
         _require_finite("applied thrust", port_n, starboard_n)
         self._applied = forces_to_wrench(port_n, starboard_n, self.config.vessel.separation_m)
-        self._saturated = True
+        self._saturated = self._saturated or saturated
 
     def resume(self):
         """After a failsafe gap: restart the estimate from the next pose and clear the

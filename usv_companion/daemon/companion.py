@@ -438,7 +438,8 @@ class Companion:
         fallback = self.handshake.take_fallback()
         if fallback is not None:                 # the autopilot did not answer for some: the mission's values
             out += self._calibrate(fallback)
-        return out + self.engagement.tick(wall, self.autopilot, self.handshake.params_pending)
+        return out + self.engagement.tick(wall, self.autopilot, self.handshake.params_pending,
+                                          pose_ready=self.pose_in.last_t is not None)
 
     def _on_param(self, msg) -> list[Outgoing]:
         name = param_name(msg.param_id)

@@ -100,6 +100,7 @@ class Engagement:
         self._seen_armed = self._seen_in_mode = False
         self._rc_sent: deque = deque()       # (wall, {channel: pwm}) of recent overrides
         self._rc_unlike = 0
+        self._said_no_pose = False           # "arming when a pose arrives" said once
 
     # --- what the companion asks -----------------------------------------------------------
     @property
@@ -230,8 +231,12 @@ class Engagement:
         return [Outgoing(command_long(self.ts, self.tc, d.MAV_CMD_REQUEST_MESSAGE, d.MAVLINK_MSG_ID_HEARTBEAT))]
 
     # --- mode and arming at start ----------------------------------------------------------
-    def tick(self, wall: float, ap: AutopilotState, handshake_pending: bool) -> list[Outgoing]:
-        """Only while starting, and only what the mission asks for."""
+    def tick(self, wall: float, ap: AutopilotState, handshake_pending: bool,
+             pose_ready: bool = True) -> list[Outgoing]:
+        """Only while starting, and only what the mission asks for. The daemon's own arming
+        also waits for a pose (`pose_ready`): Rover arms in MANUAL before its EKF has a
+        position, and a boat armed and engaged without one would only wait (on Rover's SITL
+        18 s between arming and the first LOCAL_POSITION_NED)."""
         if self.state != State.STARTING or handshake_pending or \
                 not self.timer.due("mode_arm", wall, MODE_ARM_RETRY_S):
             return []
@@ -239,6 +244,12 @@ class Engagement:
             return [Outgoing(command_long(self.ts, self.tc, d.MAV_CMD_DO_SET_MODE,
                                           d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, self.start_mode))]
         if self.start_arm and not ap.armed:
+            if not pose_ready:
+                if not self._said_no_pose:
+                    self._said_no_pose = True
+                    log.warning("not arming yet: no pose from the autopilot")
+                    return [text(d.MAV_SEVERITY_INFO, "USV: arming when a pose arrives")]
+                return []
             return [Outgoing(command_long(self.ts, self.tc, d.MAV_CMD_COMPONENT_ARM_DISARM, 1))]
         return []
 
