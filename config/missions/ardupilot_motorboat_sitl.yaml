@@ -26,6 +26,7 @@ output:
   profile: ardupilot_skid
   gcs_system_id: 255
   max_command_rate_per_s: 4.0   # 0.25 s from stop to full thrust: no full-scale RC steps at switches
+  steering_filter_s: 0.05       # at 40-50 Hz the yaw law alternates the steering every step otherwise
 safety:
   arm: true                     # SITL only: on a real boat a person arms
   mode: MANUAL

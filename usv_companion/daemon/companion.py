@@ -79,7 +79,8 @@ class Companion:
         link, safety = mission.link, mission.safety
         self.counters: Counter = Counter()
         self.log = DecisionLog(mission.logs.decisions)
-        self.profile = make_profile(mission.output, mission.pilot.vessel, link.target_system, link.target_component)
+        self.profile = make_profile(mission.output, mission.pilot.vessel, link.target_system, link.target_component,
+                                    speed_cap_mps=mission.pilot.planner.speed_cap_mps)
         self.autopilot = AutopilotState(link.target_system, link.target_component)
         self.pose_in = PoseInput(mission.inputs.pose)
         self.gate = PoseGate(safety.max_speed_mps or plausible_speed_mps(mission.pilot.vessel),
@@ -92,6 +93,8 @@ class Companion:
         params = dict(mission.autopilot_params)
         if self.profile.command_timeout_param is not None:
             params.setdefault(self.profile.command_timeout_param, COMMAND_TIMEOUT_S)
+        for name, value in getattr(self.profile, "speed_parameters", dict)().items():
+            params.setdefault(name, value)       # (the mission's autopilot_params win)
         self.handshake = Handshake(link.target_system, link.target_component, streams, params,
                                    self.profile.autopilot_parameters(), self.log,
                                    lambda: self.picture.origin is not None,
@@ -215,6 +218,10 @@ class Companion:
         elif kind == "COMMAND_ACK":
             self.counters[f"ack_{msg.command}_{msg.result}"] += 1
             out += self.engagement.on_ack(msg)
+            if msg.command == d.MAV_CMD_SET_MESSAGE_INTERVAL:
+                out += self.handshake.on_interval_ack(msg.result, self.counters)
+        elif kind == "MESSAGE_INTERVAL":
+            out += self.handshake.on_message_interval(msg.message_id, msg.interval_us)
         elif kind == "RC_CHANNELS":
             out += self._apply(self.engagement.on_rc_channels(msg, wall, self.clock.now))
         else:
@@ -433,7 +440,12 @@ class Companion:
 
     def _setup(self, wall: float) -> list[Outgoing]:
         """Stream requests, home, parameters, and the mode and arming the mission asks for at
-        start, retried until they take."""
+        start, retried until they take; none while the vehicle reports INITIALISING (Rover
+        sets its RC dead zones' defaults late in its start: read before, RC1_DZ and RC3_DZ said
+        0 and the daemon's overrides fell inside the 30 µs Rover then used)."""
+        mode = self.autopilot.mode
+        if mode is not None and mode_name(mode) == "INITIALISING":
+            return []
         out = self.handshake.tick(wall)
         fallback = self.handshake.take_fallback()
         if fallback is not None:                 # the autopilot did not answer for some: the mission's values

@@ -17,8 +17,10 @@ boat overshoots less between late commands. `thrust_scale` says where it stands.
 normalised propeller commands always come from the vessel's real thruster curve, so a lower
 limit means less thrust on every profile.
 The Pilot's vessel has its propeller limits scaled by `safety.max_thrust_fraction`. With
-`output.max_command_rate_per_s` the command then passes the rate limit of `slew.CommandSlew`
-(the Pilot is told what was really commanded); a stop or restart starts it from zero.
+`output.steering_filter_s` its steering part first passes the low-pass of
+`steering_filter.SteeringFilter`; with `output.max_command_rate_per_s` the command then passes
+the rate limit of `slew.CommandSlew` (the Pilot is told what was really commanded); a stop or
+restart starts both from zero.
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from ..core.vessel import ThrusterCurve
 from ..identify.excitation import ExcitationProgram
 from .mission import Mission
 from .slew import CommandSlew
+from .steering_filter import SteeringFilter
 
 log = logging.getLogger(__name__)
 
@@ -103,6 +106,9 @@ class ControlStep:
         rate = mission.output.max_command_rate_per_s
         #: the output stage's rate limit (None: unlimited; not for an open-loop program)
         self.slew = None if rate is None or self.program else CommandSlew(rate, self.curve, self.design_period_s)
+        tau = mission.output.steering_filter_s
+        #: the output stage's steering low-pass (None: none; not for an open-loop program)
+        self.steering = None if tau is None or self.program else SteeringFilter(tau, self.curve, self.design_period_s)
         self.interval_s = self.design_period_s
         self.thrust_scale = 1.0
         self._faster_since: Optional[float] = None
@@ -117,6 +123,8 @@ class ControlStep:
         self.last_t = None
         if self.slew is not None:
             self.slew.reset()
+        if self.steering is not None:
+            self.steering.reset()
 
     def announcements(self) -> list[str]:
         """What the excitation program has to say to the operator since the last call."""
@@ -155,11 +163,15 @@ class ControlStep:
             return StepResult(None, refused="estimate ran away")
         c = self.curve                                  # commands of the real thruster curve
         cmd = ThrustCommand(cmd.port_n, cmd.starboard_n, c.command(cmd.port_n), c.command(cmd.starboard_n))
+        filtered = limited = False
+        if self.steering is not None:
+            cmd, filtered = self.steering.filter(t, cmd)
         if self.slew is not None:
             cmd, limited = self.slew.limit(t, cmd)
             if limited:
                 self.counters["command_rate_limited"] += 1
-                self.pilot.set_applied(cmd.port_n, cmd.starboard_n)
+        if filtered or limited:                         # the Pilot predicts with what was sent
+            self.pilot.set_applied(cmd.port_n, cmd.starboard_n, saturated=limited)
         return StepResult(cmd, status)
 
     def adapt(self) -> Optional[float]:

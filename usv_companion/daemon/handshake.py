@@ -72,6 +72,7 @@ class Handshake:
         self.fallback = dict(fallback or {})
         self.timer = Periodic()
         self.streams_ok: set[int] = set()
+        self._rate_said: set[int] = set()          # streams whose other rate was said
         self.pending = dict(self.set_params)        # set, not yet confirmed
         self.read: dict[str, float] = {}            # read so far
         self.read_done = not self.read_params       # handed over (complete or with fallbacks)
@@ -103,6 +104,33 @@ class Handshake:
         """Once, after the reading timed out: what arrived plus the fallbacks for the rest."""
         values, self._fallback_ready = self._fallback_ready, None
         return values
+
+    def on_interval_ack(self, result: int, counters) -> list[Outgoing]:
+        """COMMAND_ACK of a SET_MESSAGE_INTERVAL: a refusal (Rover's SITL denies its own loop
+        rate, 50 Hz) is counted and said, and the rate every stream really has is asked for
+        (MAV_CMD_GET_MESSAGE_INTERVAL; the ack does not say which stream it was)."""
+        if result == d.MAV_RESULT_ACCEPTED:
+            return []
+        counters["stream_rate_denied"] += 1
+        log.warning("autopilot refused a stream rate (result %d); asking for the rates it gives", result)
+        self.records.add("event", event="stream_rate_denied", result=result)
+        return [self._command(d.MAV_CMD_GET_MESSAGE_INTERVAL, mid) for mid in self.streams]
+
+    def on_message_interval(self, msg_id: int, interval_us: int) -> list[Outgoing]:
+        """MESSAGE_INTERVAL: a requested stream at a rate other than asked for is said once
+        (log, STATUSTEXT, decision log)."""
+        hz = self.streams.get(msg_id)
+        if hz is None or msg_id in self._rate_said:
+            return []
+        gets = 0.0 if interval_us <= 0 else 1e6 / interval_us
+        if interval_us == 0 or abs(gets - hz) <= 0.05 * hz:
+            return []
+        self._rate_said.add(msg_id)
+        name = d.mavlink_map[msg_id].msgname if msg_id in d.mavlink_map else str(msg_id)
+        got = "none" if interval_us < 0 else f"{gets:.3g} Hz"
+        log.warning("%s: asked for %g Hz, the autopilot sends %s", name, hz, got)
+        self.records.add("event", event="stream_rate", message=name, asked_hz=hz, got_hz=gets)
+        return [Outgoing(statustext(d.MAV_SEVERITY_WARNING, f"USV: {name} {hz:g} Hz denied; gets {got}"))]
 
     def on_stream(self, msg_id: int) -> None:
         """A message of a requested stream arrived: stop asking for it."""

@@ -135,6 +135,9 @@ class OutputConfig:
     #: the output stage's rate limit on each propeller's normalised command (-1..1) per second
     #: (None: none); it keeps planner switches from becoming full-scale steps
     max_command_rate_per_s: Optional[float] = None
+    #: the output stage's low-pass time constant (s) on the steering part of the commands
+    #: (None: none); it keeps a fast loop from alternating the steering every step
+    steering_filter_s: Optional[float] = None
 
 
 OUTPUT = Record(OutputConfig, {
@@ -144,7 +147,11 @@ OUTPUT = Record(OutputConfig, {
     "passthrough": Sub(PASSTHROUGH, "one RC channel per propeller (`ardupilot_passthrough`)"),
     "max_command_rate_per_s": Num("[0.5, 1000]", "1/s", "rate limit on each propeller's normalised command "
                                   "(-1..1) per second, in the daemon's output stage (none: unlimited); e.g. 4 "
-                                  "takes 0.5 s from stop to full thrust", nullable=True),
+                                  "takes 0.25 s from stop to full thrust", nullable=True),
+    "steering_filter_s": Num("[0.005, 1]", "s", "first-order low-pass on the steering part ((port - starboard) / 2) "
+                             "of the normalised commands, in the daemon's output stage (none: unfiltered); e.g. "
+                             "0.05 against steering that reverses every control step (docs/ardupilot.md)",
+                             nullable=True),
 })
 
 

@@ -294,8 +294,33 @@ GUIDED_STOP_MASK = _IGNORE_POS_ACC | d.POSITION_TARGET_TYPEMASK_YAW_IGNORE
 GUIDED_MIN_SPEED_MPS = 0.02
 
 
+def cruise_throttle_pct(vessel: Vessel, speed_mps: float) -> float:
+    """Rover's CRUISE_THROTTLE for CRUISE_SPEED = `speed_mps` on this vessel: the whole percent
+    of each propeller's command whose thrust holds that speed against the surge drag
+    (d1 v^alpha1, Eq. 26), 1..100."""
+    m = vessel.model
+    drag = m.d1 * speed_mps ** m.alpha1
+    return float(min(max(round(100.0 * vessel.thrusters.command(drag / 2.0)), 1), 100))
+
+
 class GuidedVelocityProfile(Profile):
     name = "guided_velocity"
+
+    def __init__(self, *args, speed_cap_mps: Optional[float] = None):
+        super().__init__(*args)
+        self.speed_cap_mps = speed_cap_mps
+
+    def speed_parameters(self) -> dict[str, float]:
+        """Rover's speed parameters for GUIDED velocity targets (AR_AttitudeControl's speed
+        loop, get_throttle_out_speed): WP_SPEED caps the target speed, and the throttle feed-
+        forward is speed x CRUISE_THROTTLE / CRUISE_SPEED. With Rover's skid-boat defaults
+        (3 m/s at 75 %) a 2 m/s target starts at 50 % throttle on a hull that needs 4 %: the
+        boat overshot to 3.1 m/s. The planner's cap and the vessel's own throttle at it make
+        the feed-forward right at the cap."""
+        if self.speed_cap_mps is None:
+            return {}
+        v = self.speed_cap_mps
+        return {"WP_SPEED": v, "CRUISE_SPEED": v, "CRUISE_THROTTLE": cruise_throttle_pct(self.vessel, v)}
 
     def _target(self, time_boot_ms: int, vn: float, ve: float):
         if math.hypot(vn, ve) > GUIDED_MIN_SPEED_MPS:
@@ -319,5 +344,10 @@ PROFILE_CLASSES: dict[str, type[Profile]] = {
     cls.name: cls for cls in (SkidSteerProfile, PassthroughProfileOut, ExactProfile, GuidedVelocityProfile)}
 
 
-def make_profile(cfg: OutputConfig, vessel: Vessel, target_system: int, target_component: int) -> Profile:
-    return PROFILE_CLASSES[cfg.profile](cfg, vessel, target_system, target_component)
+def make_profile(cfg: OutputConfig, vessel: Vessel, target_system: int, target_component: int,
+                 speed_cap_mps: Optional[float] = None) -> Profile:
+    """`speed_cap_mps`: the planner's cap (the GUIDED profile sets Rover's speeds to it)."""
+    cls = PROFILE_CLASSES[cfg.profile]
+    if cls is GuidedVelocityProfile:
+        return cls(cfg, vessel, target_system, target_component, speed_cap_mps=speed_cap_mps)
+    return cls(cfg, vessel, target_system, target_component)
