@@ -159,10 +159,11 @@ def test_setup_requests_streams_home_mode_and_arming():
     assert not any(cmd == d.MAV_CMD_DO_SET_MODE for cmd, _ in cmds)
     c.on_message(wire(d.MAVLink_param_value_message(b"RC_OVERRIDE_TIME", 0.5, d.MAV_PARAM_TYPE_REAL32, 1, 0)), 0.0)
     out = c.on_tick(1.0)
+    assert not commands_of(out, d.MAV_CMD_DO_SET_MODE)              # no pose yet: no mode either
+    c.on_message(odometry(0.05, 0.0, 0.0, 0.8), 1.5)
+    out = c.on_tick(2.5)
     assert any(o.msg.get_type() == "COMMAND_LONG" and o.msg.command == d.MAV_CMD_DO_SET_MODE for o in out)
     out = c.on_message(heartbeat(armed=False, mode=0), 0.0) + c.on_tick(5.0)
-    assert not commands_of(out, d.MAV_CMD_COMPONENT_ARM_DISARM)    # no pose yet: no arming
-    out = c.on_message(odometry(0.1, 0.0, 0.0, 0.8), 6.0) + c.on_tick(6.0)
     assert (d.MAV_CMD_COMPONENT_ARM_DISARM, 1.0) in {(o.msg.command, o.msg.param1) for o in out
                                                       if o.msg.get_type() == "COMMAND_LONG"}
 

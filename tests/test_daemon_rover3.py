@@ -30,7 +30,7 @@ def test_the_daemon_arms_only_once_a_pose_has_arrived():
     c = answered(ready(make("ardupilot_skid", arm=True, mode="MANUAL"), armed=False, mode=MANUAL))
     out = ticks(c, 0.0, 5.0)
     assert commands(out, d.MAV_CMD_COMPONENT_ARM_DISARM) == []
-    assert texts(out).count("USV: arming when a pose arrives") == 1
+    assert texts(out).count("USV: mode and arming when a pose arrives") == 1
     c.on_message(odometry(5.0, 0.0, 0.0, 0.8), 5.0)
     arm = commands(ticks(c, 5.0, 7.0), d.MAV_CMD_COMPONENT_ARM_DISARM)
     assert arm and arm[0].param1 == 1
@@ -148,3 +148,16 @@ def test_nothing_is_read_or_set_while_the_vehicle_is_initialising():
     assert not [o for o in init if o.msg.get_type() in ("PARAM_REQUEST_READ", "PARAM_SET", "COMMAND_LONG")]
     out = c.on_message(disarmed_heartbeat(), 3.0) + ticks(c, 3.0, 4.0)
     assert any(o.msg.get_type() == "PARAM_REQUEST_READ" and o.msg.param_id == "RC1_DZ" for o in out)
+
+
+def test_a_steering_that_is_really_zero_is_sent_as_neutral():
+    """On Rover's SITL the filtered steering flickered between 1469 and 1531 µs (+-0.1 % just
+    past the 30 µs dead zone: zero for Rover), 8 'reversals' a second."""
+    from usv_companion.core.types import ThrustCommand
+    from usv_companion.core.vessel import Vessel
+    from usv_companion.daemon.outputs import make_profile
+    from usv_companion.daemon.mission import OutputConfig, SkidProfile
+    prof = make_profile(OutputConfig(profile="ardupilot_skid", skid=SkidProfile(rc_dead_zone=30)), Vessel(), 1, 1)
+    c = lambda p, s: ThrustCommand(0.0, 0.0, p, s)   # noqa: E731
+    assert prof.channels(c(0.302, 0.298))[1] == 1500 and prof.channels(c(0.298, 0.302))[1] == 1500
+    assert prof.channels(c(0.33, 0.27))[1] > 1530 and prof.channels(c(0.27, 0.33))[1] < 1470

@@ -234,22 +234,25 @@ class Engagement:
     def tick(self, wall: float, ap: AutopilotState, handshake_pending: bool,
              pose_ready: bool = True) -> list[Outgoing]:
         """Only while starting, and only what the mission asks for. The daemon's own arming
-        also waits for a pose (`pose_ready`): Rover arms in MANUAL before its EKF has a
-        position, and a boat armed and engaged without one would only wait (on Rover's SITL
-        18 s between arming and the first LOCAL_POSITION_NED)."""
+        and the mode it sets wait for a pose (`pose_ready`): Rover arms in MANUAL before its EKF
+        has a position, and a boat armed and engaged without one would only wait (on Rover's
+        SITL 18 s between arming and the first LOCAL_POSITION_NED); GUIDED set that early fell
+        back to MANUAL, which the daemon must take for the operator."""
         if self.state != State.STARTING or handshake_pending or \
                 not self.timer.due("mode_arm", wall, MODE_ARM_RETRY_S):
             return []
-        if self.start_mode is not None and ap.mode != self.start_mode:
+        wants_mode = self.start_mode is not None and ap.mode != self.start_mode
+        if (wants_mode or (self.start_arm and not ap.armed)) and not pose_ready:
+            # (GUIDED set before Rover's EKF has a position fell back to MANUAL at once)
+            if not self._said_no_pose:
+                self._said_no_pose = True
+                log.warning("not setting the mode or arming yet: no pose from the autopilot")
+                return [text(d.MAV_SEVERITY_INFO, "USV: mode and arming when a pose arrives")]
+            return []
+        if wants_mode:
             return [Outgoing(command_long(self.ts, self.tc, d.MAV_CMD_DO_SET_MODE,
                                           d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, self.start_mode))]
         if self.start_arm and not ap.armed:
-            if not pose_ready:
-                if not self._said_no_pose:
-                    self._said_no_pose = True
-                    log.warning("not arming yet: no pose from the autopilot")
-                    return [text(d.MAV_SEVERITY_INFO, "USV: arming when a pose arrives")]
-                return []
             return [Outgoing(command_long(self.ts, self.tc, d.MAV_CMD_COMPONENT_ARM_DISARM, 1))]
         return []
 

@@ -75,6 +75,10 @@ def inverse_skid_mix(left: float, right: float, asymmetry: float) -> tuple[float
 STEER_DEFAULT, STEER_TWO_PADDLES, STEER_DIR_REVERSED, STEER_DIR_UNCHANGED = 0, 1, 2, 3
 STEER_TYPES = (STEER_DEFAULT, STEER_TWO_PADDLES, STEER_DIR_REVERSED, STEER_DIR_UNCHANGED)
 THROTTLE_RANGE = 100         # Rover's throttle input is an integer percent (RC_Channel control_in)
+#: a steering override this close (µs) to the dead zone's edge is sent as trim: Rover reads it
+#: as 0.2 % at most, and 1469 / 1531 µs flickering with the sign of a steering that is really
+#: zero looked like 8 reversals a second on its SITL
+STEERING_EDGE_US = 1
 
 
 def rc_control_in(pwm: int, rc_min: int, rc_trim: int, rc_max: int, dead_zone: int, high: int) -> int:
@@ -236,7 +240,11 @@ class SkidSteerProfile(Profile):
         if k.pilot_steer_type != STEER_DIR_UNCHANGED and \
                 rc_control_in(th_pwm, *self._cal(th_ch), THROTTLE_RANGE) < 0:
             steering = -steering             # Rover negates it again while its throttle input < 0
-        return {st_ch: self._pwm(st_ch, steering), th_ch: th_pwm}
+        st_pwm = self._pwm(st_ch, steering)
+        _, trim, _, dz = self._cal(st_ch)
+        if abs(st_pwm - trim) <= dz + STEERING_EDGE_US:
+            st_pwm = trim
+        return {st_ch: st_pwm, th_ch: th_pwm}
 
     def command(self, cmd, status, time_boot_ms):
         self.sent_channels = self.channels(cmd)
