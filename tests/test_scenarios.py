@@ -8,9 +8,11 @@ import sys
 
 import pytest
 
-from conftest import ROOT, SCENARIOS
+from helpers import ROOT, SCENARIOS
 from usv_companion.config import load_scenario
 from usv_companion.simulation.offline import simulate
+
+pytestmark = pytest.mark.slow          # the paper's scenes flown to the end, offline
 
 
 def run(name, noise_seed=None, paper_mode=False):
