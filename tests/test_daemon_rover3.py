@@ -3,7 +3,6 @@ for a pose; the steering filter; GUIDED's speed parameters; a denied stream rate
 
 import math
 
-import pytest
 
 from test_daemon_companion import odometry, wire
 from test_daemon_rover import answered
@@ -44,7 +43,7 @@ def _loop_reversals(steering_filter_s, period=0.02, duration=20.0):
     import dataclasses
     from collections import Counter
 
-    from conftest import SCENARIOS
+    from helpers import SCENARIOS
     from usv_companion.config import load_scenario
     from usv_companion.core.types import Pose
     from usv_companion.daemon.control import ControlStep
@@ -105,7 +104,7 @@ def test_guided_sets_rovers_speeds_to_the_planners_cap():
 
     from usv_companion.daemon.mission import load_mission
     from usv_companion.daemon.companion import Companion
-    from conftest import ROOT
+    from helpers import ROOT
     m = load_mission(ROOT / "config" / "missions" / "ardupilot_motorboat_sitl.yaml")
     m = dataclasses.replace(m, output=dataclasses.replace(m.output, profile="guided_velocity"),
                             safety=dataclasses.replace(m.safety, mode="GUIDED"))
