@@ -75,6 +75,10 @@ def inverse_skid_mix(left: float, right: float, asymmetry: float) -> tuple[float
 STEER_DEFAULT, STEER_TWO_PADDLES, STEER_DIR_REVERSED, STEER_DIR_UNCHANGED = 0, 1, 2, 3
 STEER_TYPES = (STEER_DEFAULT, STEER_TWO_PADDLES, STEER_DIR_REVERSED, STEER_DIR_UNCHANGED)
 THROTTLE_RANGE = 100         # Rover's throttle input is an integer percent (RC_Channel control_in)
+#: a steering override this close (µs) to the dead zone's edge is sent as trim: Rover reads it
+#: as 0.2 % at most, and 1469 / 1531 µs flickering with the sign of a steering that is really
+#: zero looked like 8 reversals a second on its SITL
+STEERING_EDGE_US = 1
 
 
 def rc_control_in(pwm: int, rc_min: int, rc_trim: int, rc_max: int, dead_zone: int, high: int) -> int:
@@ -236,7 +240,11 @@ class SkidSteerProfile(Profile):
         if k.pilot_steer_type != STEER_DIR_UNCHANGED and \
                 rc_control_in(th_pwm, *self._cal(th_ch), THROTTLE_RANGE) < 0:
             steering = -steering             # Rover negates it again while its throttle input < 0
-        return {st_ch: self._pwm(st_ch, steering), th_ch: th_pwm}
+        st_pwm = self._pwm(st_ch, steering)
+        _, trim, _, dz = self._cal(st_ch)
+        if abs(st_pwm - trim) <= dz + STEERING_EDGE_US:
+            st_pwm = trim
+        return {st_ch: st_pwm, th_ch: th_pwm}
 
     def command(self, cmd, status, time_boot_ms):
         self.sent_channels = self.channels(cmd)
@@ -294,8 +302,33 @@ GUIDED_STOP_MASK = _IGNORE_POS_ACC | d.POSITION_TARGET_TYPEMASK_YAW_IGNORE
 GUIDED_MIN_SPEED_MPS = 0.02
 
 
+def cruise_throttle_pct(vessel: Vessel, speed_mps: float) -> float:
+    """Rover's CRUISE_THROTTLE for CRUISE_SPEED = `speed_mps` on this vessel: the whole percent
+    of each propeller's command whose thrust holds that speed against the surge drag
+    (d1 v^alpha1, Eq. 26), 1..100."""
+    m = vessel.model
+    drag = m.d1 * speed_mps ** m.alpha1
+    return float(min(max(round(100.0 * vessel.thrusters.command(drag / 2.0)), 1), 100))
+
+
 class GuidedVelocityProfile(Profile):
     name = "guided_velocity"
+
+    def __init__(self, *args, speed_cap_mps: Optional[float] = None):
+        super().__init__(*args)
+        self.speed_cap_mps = speed_cap_mps
+
+    def speed_parameters(self) -> dict[str, float]:
+        """Rover's speed parameters for GUIDED velocity targets (AR_AttitudeControl's speed
+        loop, get_throttle_out_speed): WP_SPEED caps the target speed, and the throttle feed-
+        forward is speed x CRUISE_THROTTLE / CRUISE_SPEED. With Rover's skid-boat defaults
+        (3 m/s at 75 %) a 2 m/s target starts at 50 % throttle on a hull that needs 4 %: the
+        boat overshot to 3.1 m/s. The planner's cap and the vessel's own throttle at it make
+        the feed-forward right at the cap."""
+        if self.speed_cap_mps is None:
+            return {}
+        v = self.speed_cap_mps
+        return {"WP_SPEED": v, "CRUISE_SPEED": v, "CRUISE_THROTTLE": cruise_throttle_pct(self.vessel, v)}
 
     def _target(self, time_boot_ms: int, vn: float, ve: float):
         if math.hypot(vn, ve) > GUIDED_MIN_SPEED_MPS:
@@ -319,5 +352,10 @@ PROFILE_CLASSES: dict[str, type[Profile]] = {
     cls.name: cls for cls in (SkidSteerProfile, PassthroughProfileOut, ExactProfile, GuidedVelocityProfile)}
 
 
-def make_profile(cfg: OutputConfig, vessel: Vessel, target_system: int, target_component: int) -> Profile:
-    return PROFILE_CLASSES[cfg.profile](cfg, vessel, target_system, target_component)
+def make_profile(cfg: OutputConfig, vessel: Vessel, target_system: int, target_component: int,
+                 speed_cap_mps: Optional[float] = None) -> Profile:
+    """`speed_cap_mps`: the planner's cap (the GUIDED profile sets Rover's speeds to it)."""
+    cls = PROFILE_CLASSES[cfg.profile]
+    if cls is GuidedVelocityProfile:
+        return cls(cfg, vessel, target_system, target_component, speed_cap_mps=speed_cap_mps)
+    return cls(cfg, vessel, target_system, target_component)
