@@ -62,7 +62,7 @@ class Merger:
         self._pairs: dict = {}
         self._touching: dict = {}
         self._trace: list | None = None
-        self._last = None
+        self._last: tuple | None = None
 
     def plan(self, inflated: list[EllipseObstacle], north: float, east: float,
              target_north: float, target_east: float) -> list[PlanningEllipse]:
@@ -78,7 +78,7 @@ class Merger:
             self._groups = touching_groups(inflated, 0.5 * self.gap_m, self._pairs)
             self._groups_of = inflated
         computed, self._trace = self.enclosures_computed, []
-        self._touching_used = {}
+        self._touching_used: dict = {}
         out = self._plan(self._groups, inflated, north, east, target_north, target_east)
         self._touching = self._touching_used
         # the same inputs with every vessel-inside test answered alike give this answer again,
@@ -150,6 +150,7 @@ class Merger:
     def _holds(self, enc: EllipseObstacle, members, north: float, east: float, tn: float, te: float) -> bool:
         """`_holds`, noting the vessel-inside test for `_Trace`."""
         inside = _inside(enc, north, east)
+        assert self._trace is not None                 # set by `plan` around `_plan`
         self._trace.append((enc, inside))
         return inside or (_inside(enc, tn, te) and not any(_inside(o, tn, te) for o in members))
 

@@ -35,7 +35,9 @@ class InflationCache:
         self.clearance_of, self.clearance_for, self.swept = clearance_of, clearance_for, swept
         self._items: tuple | None = None
         self._by_value: dict = {}
-        self._target = None
+        self._target: tuple[float, float] | None = None
+        self.hull: list = []
+        self.inflated: list = []
 
     def prepare(self, obstacles, target) -> tuple[list, list]:
         """(hull-inflated obstacles, planning-inflated obstacles), as the planner's loops made
@@ -139,7 +141,7 @@ class WatchIndex:
         self.hull = hull
         self.radius_m = radius_m
         self.vector = len(hull) > VECTORISE_ABOVE and rate > 0.0
-        self._anchor = None
+        self._anchor: tuple[float, float, float, list] | None = None
         self.margin_m, self.rate, self.lookahead_s = margin_m, rate, lookahead_s
         if not self.vector and rate > 0.0:
             # watch's own test, term by term, with what does not change kept
@@ -151,8 +153,8 @@ class WatchIndex:
                                     e.a, e.b, closing / rate, closing * lookahead_s))
         if self.vector:
             es = [ob.inflated(margin_m) for ob in hull]
-            closing = np.array([speed_cap + math.hypot(e.vn, e.ve) for e in es])
-            base = closing / rate + closing * lookahead_s + margin_m
+            closings = np.array([speed_cap + math.hypot(e.vn, e.ve) for e in es])
+            base = closings / rate + closings * lookahead_s + margin_m
             amax = np.array([max(e.a, e.b) for e in es])
             b = np.array([e.b for e in es])
             with np.errstate(all="ignore"):
