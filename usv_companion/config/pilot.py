@@ -161,9 +161,9 @@ def vessel_ref(sec: Section, path: Path) -> Vessel:
 # --- the Pilot's sections (paper Sections 2 and 3) -----------------------------------------
 PLANNER = Record(PlannerConfig, {
     "target_gain": Num("(0, 10]", "1/s", "k̄ of the target trajectory (Eq. 4)"),
-    "cycle_gain": Num("(0, 10]", "1/s", "k̄ of the limit cycles (Eq. 17)"),
-    "cycle_rate": Num("(0, 10]", "rad/s", "Ω̄, magnitude; the sign is chosen at each switch (paper mode, "
-                      "or `cycle_speed_fraction` 0)"),
+    "cycle_gain": Num("[0.0001, 10]", "1/s", "k̄ of the limit cycles (Eq. 17)"),
+    "cycle_rate": Num("[0.0001, 10]", "rad/s", "Ω̄, magnitude; the sign is chosen at each switch (paper mode, "
+                      "or `cycle_speed_fraction` 0); the safe mode keeps the ratio k̄/Ω̄ when it sets the rate"),
     "transition_s": Num("[0.01, 60]", "s", "ramp (Eqs. 5-6, 12-13) and blend (Eqs. 20-22) period"),
     "speed_cap_mps": Num("[0.01, 20]", "m/s", "desired speed cap, direction kept"),
     "inflation_m": Num("[0, 100]", "m", "added to both semi-axes of every ellipse (0 = the paper)"),
