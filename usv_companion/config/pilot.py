@@ -184,8 +184,6 @@ PLANNER = Record(PlannerConfig, {
     "cycle_turn_fraction": Num("[0, 1]", "", "safe mode: a cycle turns at most this fraction of the vessel's "
                                "top yaw rate (0: no limit)"),
     "horizon_s": Num("[0, 600]", "s", "safe mode: how far ahead moving obstacles are predicted"),
-    "lookahead_turn_deg": Num("[0, 180]", "°", "safe mode: the safety filter's look-ahead also covers the time "
-                              "to turn this far at half the top yaw rate (0: the stopping time only)"),
     "merge_touching": Flag("safe mode: touching inflated ellipses are planned around as one"),
 }, checks=[NotBoth("inflation_m", "hull_margin_m")])
 

@@ -91,7 +91,6 @@ class PlannerConfig:
     cycle_speed_fraction: float = 0.6  # safe mode: tangential speed on cycles / cap (0: cycle_rate)
     cycle_turn_fraction: float = 0.5   # safe mode: cycles ask at most this of the vessel's yaw rate
     horizon_s: float = 8.0             # safe mode: how far ahead moving obstacles are predicted
-    lookahead_turn_deg: float = 0.0    # safe mode: the filter's look-ahead adds the time to turn this far
     merge_touching: bool = True        # safe mode: touching inflated ellipses planned as one
 
 
@@ -126,11 +125,8 @@ class Planner:
         brake = braking_rate(vessel.max_reverse_n, m.m11, m.d1, m.alpha1, cap)
         gamma = min(config.barrier_rate, brake)
         self._lead_s = 1.0 / brake              # the time to stop from the cap
-        turn_s = 0.0
-        if self.safe and config.lookahead_turn_deg > 0.0 and max_yaw_rate(vessel) > 0.0:
-            turn_s = math.radians(config.lookahead_turn_deg) / (0.5 * max_yaw_rate(vessel))
         self.barrier = BarrierFilter(gamma if config.barrier_rate > 0.0 else 0.0, config.barrier_margin_m, cap,
-                                     lookahead_s=self._lead_s + turn_s)
+                                     lookahead_s=self._lead_s)
         a_brake = gamma * cap if gamma > 0.0 else math.inf
         self.urgent_m = max(config.urgent_distance_m,
                             cap * cap / (2.0 * a_brake) + vessel.length_m if self.safe else 0.0)
@@ -190,8 +186,8 @@ class Planner:
     def bow_speed_limit(self, north: float, east: float, yaw: float, t: float) -> float:
         """Safe mode: the fastest the vessel may move along its bow (`safety.BarrierFilter.
         speed_limit_along`); unlimited in paper mode. A limit that asks the vessel to back away
-        from what lies ahead is held to what the obstacles astern allow (none: zero), so that
-        it never reverses into one in a pocket."""
+        from what lies ahead is held to the reversing speed the obstacles astern allow (zero
+        where one forbids any), so that it never reverses into one in a pocket."""
         if not self.safe or not self.barrier.watched:
             return math.inf
         dn, de = math.cos(yaw), math.sin(yaw)
