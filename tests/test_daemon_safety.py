@@ -254,6 +254,19 @@ def test_item7_an_rc_takeover_releases_the_overrides():
     assert not [o for o in out if o.msg.get_type() == "RC_CHANNELS_OVERRIDE"]
 
 
+def test_rc_channels_long_after_the_last_override_change_nothing():
+    """The soak's daemon died on this (IndexError): engaged with overrides sent, then more
+    than RC_HISTORY_S without one (a held step), then the autopilot's RC_CHANNELS."""
+    c = engaged_companion("ardupilot_skid")
+    c.on_message(odometry(6.01, 0.0, 0.0, 0.8), 6.0)          # overrides sent at wall 6.0
+    rc = d.MAVLink_rc_channels_message(9000, 8, 1500, 1500, 1500, 1500, 1500, 1500, 1500, 1500,
+                                       *([0] * 10), 255)
+    out = c.on_message(wire(rc), 9.0)                         # 3 s later: nothing recent to compare
+    assert not any("RC takeover" in s for s in texts(out))
+    out = c.on_message(odometry(9.01, 0.0, 0.0, 0.8), 9.01)
+    assert [o for o in out if o.msg.get_type() == "RC_CHANNELS_OVERRIDE"]      # still flying
+
+
 def test_item7_a_restart_is_not_mistaken_for_the_operators_disarm():
     c = engaged_companion()
     run_ticks(c, 6.0, 1.0, armed=True, mode=MANUAL)

@@ -148,6 +148,8 @@ class Engagement:
         if self.state != State.ENGAGED or not self._rc_sent:
             return Update()
         recent = [ch for w, ch in self._rc_sent if wall - w <= RC_HISTORY_S]
+        if not recent:                  # nothing sent lately (a held step): nothing to compare
+            return Update()
         unlike = False
         for channel in recent[-1]:
             reported = getattr(msg, f"chan{channel}_raw", None)
