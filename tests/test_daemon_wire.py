@@ -85,7 +85,9 @@ def test_item5_a_vehicle_restarted_on_a_new_port_is_followed(tmp_path):
     second = None
     try:
         runner.open()
-        bounded_run(runner, lambda c: (c.clock.now or 0.0) > 2.0, 30.0)
+        # well past the clock's 1 s back-jump tolerance: the new SITL's clock runs on its own
+        # (idle time) until the daemon steps it, by more than a second on a loaded machine
+        bounded_run(runner, lambda c: (c.clock.now or 0.0) > 6.0, 60.0)
         before = runner.companion.steps
         stop_process(first)
         second = start_sitl(SCENARIOS / "paper_sim_case2.yaml", port, tmp_path / "t2.json", None, True, 100.0)
