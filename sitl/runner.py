@@ -163,6 +163,9 @@ class Runner:
         w = self.world
         dt = w.period_us * 1e-6
         port, stbd = self.vehicle.actuate(w.t_us, dt, self._state())
+        for channel, received_us in self.vehicle.expired_overrides:
+            w.truth.event(w.t_us, "rc_override_timeout", channel=channel, received_s=received_us * 1e-6)
+        self.vehicle.expired_overrides.clear()
         w.advance(port, stbd)
         self.advances += 1
         self._measure()

@@ -16,7 +16,7 @@ from __future__ import annotations
 import logging
 import math
 import struct
-from collections import Counter
+from collections import Counter, deque
 from typing import Optional
 
 from usv_companion.mavlink import dialect as d
@@ -86,6 +86,7 @@ class Vehicle:
         self.missions = MissionStore(self.home_global, lambda: int(params["SIM_MIS_ITEM0"]))
         self.overrides: dict[int, tuple[int, int]] = {}     # channel -> (pwm, t_us)
         self.last_rc_input_us: Optional[int] = None          # the last override or MANUAL_CONTROL
+        self.expired_overrides: deque = deque(maxlen=64)     # (channel, received us) timed out, for the truth file
         self.exact: Optional[tuple[float, float, int]] = None
         self.servo_pwm = [0] * 8
         self.counters: Counter = Counter()
@@ -146,6 +147,7 @@ class Vehicle:
             return None
         if limit is not None and now_us - ov[1] > limit:
             del self.overrides[channel]
+            self.expired_overrides.append((channel, ov[1]))
             return None
         return ov[0]
 

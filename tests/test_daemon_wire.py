@@ -221,11 +221,16 @@ def test_item9_after_kill_9_the_thrust_stops_within_the_override_timeout(tmp_pat
         if daemon.poll() is None:
             daemon.kill()
         stop_process(sitl)
-    rows = np.array(doc()["trajectory"])
-    cols = doc()["columns"]
-    t, thrust = rows[:, cols.index("t")], np.abs(rows[:, cols.index("port_n")]) + np.abs(rows[:, cols.index("starboard_n")])
-    changing = np.flatnonzero(np.abs(np.diff(thrust)) > 1e-9)     # thrust[i + 1] != thrust[i]
-    held_from, stopped_at = t[changing[-2] + 1], t[changing[-1] + 1]   # the last command, held ...
-    assert thrust[changing[-1] + 1:].max() == 0.0 and stopped_at < t[-1] - 1.0   # ... then zero
-    assert thrust[changing[-2] + 1] > 0.0
-    assert stopped_at - held_from <= 0.6, (held_from, stopped_at)
+    # Judged on the SITL's own record of the last override it received (on a loaded machine the
+    # daemon's last commands may repeat a value, so the thrust trace alone does not date them).
+    final = doc()
+    rows, cols = np.array(final["trajectory"]), final["columns"]
+    t = rows[:, cols.index("t")]
+    thrust = np.abs(rows[:, cols.index("port_n")]) + np.abs(rows[:, cols.index("starboard_n")])
+    timeouts = [e for e in final["events"] if e["event"] == "rc_override_timeout" and e["channel"] in (1, 3)]
+    assert {e["channel"] for e in timeouts} == {1, 3}, final["events"]
+    received = max(e["received_s"] for e in timeouts)
+    stopped = max(e["t_s"] for e in timeouts)
+    assert thrust[(t > received - 0.2) & (t < received)].max() > 0.0   # under way until then ...
+    assert stopped - received <= 0.5 + 0.02, (received, stopped)      # RC_OVERRIDE_TIME 0.5 s
+    assert thrust[t >= stopped + 0.02].max() == 0.0 and t[-1] > stopped + 1.0   # ... then stopped
