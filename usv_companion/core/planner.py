@@ -123,7 +123,9 @@ class Planner:
         self.clearance_m = config.clearance_hull_lengths * vessel.length_m if self.safe else 0.0
         self._merger = Merger(vessel.length_m) if self.safe and config.merge_touching else None
         brake = braking_rate(vessel.max_reverse_n, m.m11, m.d1, m.alpha1, cap)
-        gamma = min(config.barrier_rate, brake)
+        # safe mode: no faster than the vessel can shed the approach speed (braking) or turn
+        # a quarter turn onto the boundary (its top yaw rate over pi/2; docs/safe-navigation.md)
+        gamma = min(config.barrier_rate, brake, max_yaw_rate(vessel) / (0.5 * math.pi) if self.safe else math.inf)
         self._lead_s = 1.0 / brake              # the time to stop from the cap
         self.barrier = BarrierFilter(gamma if config.barrier_rate > 0.0 else 0.0, config.barrier_margin_m, cap,
                                      lookahead_s=self._lead_s)
