@@ -194,14 +194,14 @@ def _ci_metrics(results):
     return ms
 
 
-#: What the CI campaign still shows (issue 9 not reached): one collision, two scenes that flicker.
-KNOWN_COLLISIONS = {"s11_00010_realistic"}
-KNOWN_FLICKER = {"s11_00010_realistic", "s11_00019_crossing"}
+#: What the CI campaign still shows (issue 9's flicker figure not reached): one scene that flickers.
+KNOWN_COLLISIONS: set[str] = set()
+KNOWN_FLICKER = {"s11_00019_crossing"}
 
 
 @pytest.mark.slow
 def test_ci_campaign_stays_within_what_the_planner_reaches(ci_campaign):
-    """The regression guard: no collision or flicker beyond the known ones (below), at least
+    """The regression guard: no collision or flicker beyond the known ones (above), at least
     98 % caught, nothing non-finite. The failing scenes are named."""
     ms = _ci_metrics(ci_campaign[1])
     assert {k for k, m in ms.items() if m["collided"]} <= KNOWN_COLLISIONS
@@ -212,13 +212,18 @@ def test_ci_campaign_stays_within_what_the_planner_reaches(ci_campaign):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="issue 9 not reached: s11_00010_realistic collides (a moving obstacle "
-                                       "closes the gap between itself and a static one with the vessel in it), "
-                                       "and it and s11_00019_crossing flicker")
-def test_ci_campaign_meets_the_safety_acceptance(ci_campaign):
-    """Issue 9's figures on the CI campaign: no collision by truth (hull or point), no flicker."""
+def test_ci_campaign_has_no_collision(ci_campaign):
+    """Issue 9's first figure on the CI campaign: no collision by truth (hull or point)."""
     ms = _ci_metrics(ci_campaign[1])
     assert [k for k, m in ms.items() if m["collided"]] == []
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="issue 9 not reached: s11_00019_crossing flickers (a crosser and a static "
+                                       "obstacle alternate as the nearest blocker)")
+def test_ci_campaign_has_no_flicker(ci_campaign):
+    """Issue 9's second figure on the CI campaign: no plan flicker."""
+    ms = _ci_metrics(ci_campaign[1])
     assert [k for k, m in ms.items() if m["flicker"]] == []
 
 

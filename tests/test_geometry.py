@@ -1,4 +1,4 @@
-"""Ellipse level function (Eq. 9), parametric line of sight (Remark 1), signed distance."""
+"""Ellipse level function (Eq. 9), parametric line of sight (Remark 1), signed distance, touching groups."""
 
 import math
 
@@ -82,3 +82,26 @@ def test_signed_distance_a_hair_off_the_major_axis(q):
     assert signed_distance(ob, 1.0, q) == pytest.approx(-math.hypot(1.0 / 3.0, math.sqrt(5.0) / 3.0), abs=1e-9)
     circle = EllipseObstacle(2, 0.0, 0.0, 1.0, 1.0)
     assert signed_distance(circle, q, q) == pytest.approx(-1.0, abs=1e-9)        # at the centre
+
+
+def test_disjoint_sets_join_transitively_and_list_groups_by_smallest_item():
+    from usv_companion.core.components import DisjointSets
+    sets = DisjointSets(6)
+    sets.union(4, 1)
+    sets.union(1, 5)
+    sets.union(3, 0)
+    assert sets.find(5) == sets.find(4) and sets.find(0) == sets.find(3) and sets.find(2) == 2
+    assert sets.groups() == [[0, 3], [1, 4, 5], [2]]
+
+
+def test_touching_groups_chain_through_overlaps_and_keep_a_near_miss_apart():
+    from usv_companion.core.enclosing import touching_groups
+    chain = [EllipseObstacle(i, 0.0, 1.9 * i, 1.0, 1.0, 0.0) for i in range(3)]     # 0.1 m overlaps
+    apart = EllipseObstacle(9, 0.0, 3.8 + 2.3, 1.0, 1.0, 0.0)                       # 0.3 m from the last
+    obs = [chain[2], apart, chain[0], chain[1]]
+    assert touching_groups(obs) == [[0, 2, 3], [1]]
+    assert touching_groups(obs, margin=0.2) == [[0, 1, 2, 3]]                        # gap 0.3 < 2 x 0.2
+    cache: dict = {}
+    touching_groups(obs, 0.0, cache)
+    assert cache and all(isinstance(k[0], EllipseObstacle) for k in cache)
+    assert touching_groups(obs, 0.0, {k: False for k in cache}) == [[0], [1], [2], [3]]   # cache answers

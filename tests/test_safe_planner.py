@@ -167,3 +167,48 @@ def test_the_bow_limit_never_backs_the_vessel_into_an_obstacle_astern():
     allowed_astern = pinned.barrier.speed_limit_along(0.0, 0.0, 0.0, -1.0, 0.0)
     assert 0.0 < allowed_astern < 0.1
     assert pinned.bow_speed_limit(0.0, 0.0, 0.0, 0.0) == pytest.approx(-allowed_astern)
+
+
+def test_the_filter_rate_leaves_time_for_a_quarter_turn():
+    """Safe mode bounds the barrier rate by the vessel's top yaw rate over pi/2 (and braking);
+    the paper mode's filter keeps the configured rate."""
+    from usv_companion.config import load_vessel
+    from usv_companion.core.safety import braking_rate
+    from helpers import VESSELS
+    for name in ("paper_usv", "workboat_2m", "ardupilot_motorboat"):
+        vessel = load_vessel(VESSELS / f"{name}.yaml")
+        m = vessel.model
+        cfg = PlannerConfig(speed_cap_mps=1.2, barrier_rate=2.0)
+        turn = max_yaw_rate(vessel) / (0.5 * math.pi)
+        brake = braking_rate(vessel.max_reverse_n, m.m11, m.d1, m.alpha1, 1.2)
+        assert Planner(cfg, vessel).barrier.rate == pytest.approx(min(2.0, brake, turn))
+    slow = load_vessel(VESSELS / "workboat_2m.yaml")
+    assert max_yaw_rate(slow) / (0.5 * math.pi) < 0.6            # the bound binds for the workboat
+    assert Planner(PlannerConfig(barrier_rate=2.0), slow).barrier.rate < 0.6
+
+
+@pytest.mark.parametrize("count", [8, 40])
+def test_the_watch_index_keeps_every_obstacle_the_filter_watches(count):
+    """scan_cache.WatchIndex, scalar (few obstacles) and vectorised (many): its candidates
+    include every obstacle BarrierFilter.watch takes from the full list (scalar: exactly)."""
+    import numpy as np
+    from usv_companion.core.scan_cache import WatchIndex
+    rng = np.random.default_rng(count)
+    hull = [EllipseObstacle(i, *rng.uniform(-15, 15, 2), *sorted(rng.uniform(0.2, 2.0, 2))[::-1],
+                            rng.uniform(-3, 3), *rng.uniform(-0.4, 0.4, 2)) for i in range(count)]
+    planner = Planner(PlannerConfig(speed_cap_mps=1.2))
+    b = planner.barrier
+    index = WatchIndex(hull, b)
+    watched_any = 0
+    for _ in range(200):
+        n, e = rng.uniform(-10, 10, 2)
+        vel = tuple(rng.uniform(-1.2, 1.2, 2))
+        lead = math.hypot(vel[0] * b.lookahead_s, vel[1] * b.lookahead_s)
+        b.watch(0.0, n, e, hull, vel)
+        full = {o.id for o in b.watched}
+        b.watch(0.0, n, e, index.candidates(n, e, lead), vel)
+        assert {o.id for o in b.watched} == full
+        if count <= 16:
+            assert {o.id for o in index.candidates(n, e, lead)} == full
+        watched_any += len(full)
+    assert watched_any > 100

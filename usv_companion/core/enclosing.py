@@ -13,6 +13,7 @@ from typing import Optional
 
 import numpy as np
 
+from .components import DisjointSets
 from .geometry import signed_distance
 from .types import EllipseObstacle
 
@@ -217,14 +218,7 @@ def touching_groups(obs: list[EllipseObstacle], margin: float = 0.0,
     the pairs tested in this call (a caller that passes the same dict every step retests only
     the pairs that moved)."""
     n = len(obs)
-    parent = list(range(n))
-
-    def root(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
+    sets = DisjointSets(n)
     previous = pair_cache if pair_cache is not None else {}
     tested: dict = {}
     order = sorted(range(n), key=lambda i: obs[i].north - obs[i].a)
@@ -238,19 +232,16 @@ def touching_groups(obs: list[EllipseObstacle], margin: float = 0.0,
             oj = obs[j]
             r = reach[i] + reach[j]
             dn, de = oi.north - oj.north, oi.east - oj.east
-            if dn * dn + de * de <= r * r and root(i) != root(j):
+            if dn * dn + de * de <= r * r and sets.find(i) != sets.find(j):
                 key = (oi, oj)
                 hit = previous.get(key)
                 if hit is None:
                     hit = overlaps(oi, oj, margin)
                 tested[key] = hit
                 if hit:
-                    parent[root(j)] = root(i)
+                    sets.union(i, j)
         active.append(i)
     if pair_cache is not None:
         pair_cache.clear()
         pair_cache.update(tested)
-    groups: dict[int, list[int]] = {}
-    for i in range(n):
-        groups.setdefault(root(i), []).append(i)
-    return sorted(groups.values())
+    return sets.groups()

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .components import DisjointSets
 from .enclosing import enclose_ellipses, touching_groups
 from .geometry import normalised
 from .types import EllipseObstacle
@@ -123,14 +124,7 @@ class Merger:
         """Parts of a group that may be merged: components of the touching pairs whose pair
         enclosure holds neither the vessel nor the target, in id order."""
         n = len(members)
-        parent = list(range(n))
-
-        def root(i: int) -> int:
-            while parent[i] != i:
-                parent[i] = parent[parent[i]]
-                i = parent[i]
-            return i
-
+        sets = DisjointSets(n)
         pairs = self._touching.get(members)
         if pairs is None:
             pairs = [(i, j) for i in range(n) for j in range(i + 1, n)
@@ -141,11 +135,9 @@ class Merger:
             key = (pair[0].id, pair[1].id)
             live.add(key)
             if not self._holds(self._enclosure(key, pair), pair, north, east, target_north, target_east):
-                parent[root(j)] = root(i)
-        parts: dict[int, list[EllipseObstacle]] = {}
-        for i in range(n):
-            parts.setdefault(root(i), []).append(members[i])
-        return [tuple(p) for p in sorted(parts.values(), key=lambda p: p[0].id)]
+                sets.union(i, j)
+        parts = [tuple(members[i] for i in group) for group in sets.groups()]
+        return sorted(parts, key=lambda p: p[0].id)
 
     def _holds(self, enc: EllipseObstacle, members, north: float, east: float, tn: float, te: float) -> bool:
         """`_holds`, noting the vessel-inside test for `_Trace`."""

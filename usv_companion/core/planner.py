@@ -400,7 +400,7 @@ class Planner:
             b = self.barrier
             w = self._watching
             if w is None or (w.hull is not near and w.hull != near):
-                w = self._watching = WatchIndex(near, b.margin_m, b.speed_cap, b.rate, b.lookahead_s)
+                w = self._watching = WatchIndex(near, b)
             lead = math.hypot(self._vel[0] * b.lookahead_s, self._vel[1] * b.lookahead_s)
             b.watch(t, north, east, w.candidates(north, east, lead), self._vel)
             return

@@ -13,7 +13,9 @@ corrected minimally, along grad rho, so that
 the motion relative to the moving, rotating ellipse. Near the boundary that caps the approach
 speed at gamma times the distance, so the vessel closes on an obstacle no faster than it can
 stop: gamma is at most the vessel's braking deceleration over its speed cap (a_brake / V,
-`braking_rate`). From inside (h < 0) the same constraint drives the vessel out at gamma |h|.
+`braking_rate`), and at most its top yaw rate over pi/2 (the planner), so that a vessel running
+straight at the boundary has time for the quarter turn onto it, whose sway would otherwise carry
+it in. From inside (h < 0) the same constraint drives the vessel out at gamma |h|.
 
 The desired velocity is tracked with a lag (the vessel cannot shed its speed at once), so the
 same constraint is also enforced at a look-ahead point p + v tau against the obstacles as they
@@ -66,13 +68,16 @@ class BarrierFilter:
         lead = math.hypot(*self._lead)
         for ob in obstacles:
             e = ob.inflated(self.margin_m)
-            c, s = math.cos(e.orientation), math.sin(e.orientation)
-            x1, x2 = north - e.north, east - e.east
-            u, v = (c * x1 + s * x2) / e.a, (-s * x1 + c * x2) / e.b
-            lower = e.b * max(math.sqrt(u * u + v * v) - 1.0, 0.0)
-            closing = self.speed_cap + math.hypot(e.vn, e.ve)
-            if lower < closing / self.rate + lead + closing * self.lookahead_s + self.margin_m:
+            lower = distance_lower_bound(north - e.north, east - e.east, math.cos(e.orientation),
+                                         math.sin(e.orientation), e.a, e.b)
+            if lower < self.reach(e) + self.margin_m + lead:
                 self._watched.append(e)
+
+    def reach(self, e: EllipseObstacle) -> float:
+        """How far (m) from the watched ellipse e the vessel is watched, without the lead and
+        the margin: the closing speed over the rate, and over the look-ahead time."""
+        closing = self.speed_cap + math.hypot(e.vn, e.ve)
+        return closing / self.rate + closing * self.lookahead_s
 
     @property
     def watched(self) -> list[EllipseObstacle]:
@@ -142,6 +147,14 @@ class BarrierFilter:
             need = -gamma * (rho - 1.0) + gn * (ob.vn - ob.turn_rate * x2) + ge * (ob.ve + ob.turn_rate * x1)
             limit = min(limit, max(need / g, -BACK_OFF_FRACTION * self.speed_cap))
         return limit
+
+
+def distance_lower_bound(x1: float, x2: float, c: float, s: float, a: float, b: float) -> float:
+    """(rho - 1)+ b: a lower bound of the distance from the offset (x1, x2) to the boundary of
+    the ellipse with semi-axes a, b and orientation cos c, sin s (the ellipse grown by d lies
+    inside the one scaled by 1 + d / b)."""
+    u, v = (c * x1 + s * x2) / a, (-s * x1 + c * x2) / b
+    return b * max(math.sqrt(u * u + v * v) - 1.0, 0.0)
 
 
 def braking_rate(max_reverse_n: float, m11: float, d1: float, alpha1: float, speed_cap: float) -> float:

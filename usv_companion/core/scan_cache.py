@@ -13,6 +13,7 @@ import numpy as np
 
 from .obstacles import ObstacleSet
 from .prediction import is_moving
+from .safety import BarrierFilter, distance_lower_bound
 
 #: Below this many items the per-item scalar loop is cheaper than numpy's call overhead.
 VECTORISE_ABOVE = 16
@@ -136,25 +137,23 @@ class WatchIndex:
     of at most L, base being its threshold without the lead; kept while the vessel is within
     `radius_m` of the anchor and the lead within the bound."""
 
-    def __init__(self, hull: list, margin_m: float, speed_cap: float, rate: float, lookahead_s: float,
-                 radius_m: float = 2.0):
+    def __init__(self, hull: list, barrier: BarrierFilter, radius_m: float = 2.0):
         self.hull = hull
         self.radius_m = radius_m
+        rate, margin_m = barrier.rate, barrier.margin_m
         self.vector = len(hull) > VECTORISE_ABOVE and rate > 0.0
         self._anchor: tuple[float, float, float, list] | None = None
-        self.margin_m, self.rate, self.lookahead_s = margin_m, rate, lookahead_s
+        self.margin_m, self.rate = margin_m, rate
         if not self.vector and rate > 0.0:
-            # watch's own test, term by term, with what does not change kept
+            # watch's own test, with what does not change kept
             self._terms = []
             for ob in hull:
                 e = ob.inflated(margin_m)
-                closing = speed_cap + math.hypot(e.vn, e.ve)
                 self._terms.append((ob, e.north, e.east, math.cos(e.orientation), math.sin(e.orientation),
-                                    e.a, e.b, closing / rate, closing * lookahead_s))
+                                    e.a, e.b, barrier.reach(e) + margin_m))
         if self.vector:
             es = [ob.inflated(margin_m) for ob in hull]
-            closings = np.array([speed_cap + math.hypot(e.vn, e.ve) for e in es])
-            base = closings / rate + closings * lookahead_s + margin_m
+            base = np.array([barrier.reach(e) for e in es]) + margin_m
             amax = np.array([max(e.a, e.b) for e in es])
             b = np.array([e.b for e in es])
             with np.errstate(all="ignore"):
@@ -183,11 +182,8 @@ class WatchIndex:
         """The hull obstacles that pass `BarrierFilter.watch`'s test (the same arithmetic)."""
         if self.rate <= 0.0:
             return self.hull
-        out, margin = [], self.margin_m
-        for ob, n, e, c, s, a, b, per_rate, per_look in self._terms:
-            x1, x2 = north - n, east - e
-            u, v = (c * x1 + s * x2) / a, (-s * x1 + c * x2) / b
-            lower = b * max(math.sqrt(u * u + v * v) - 1.0, 0.0)
-            if lower < per_rate + lead + per_look + margin:
+        out = []
+        for ob, n, e, c, s, a, b, reach in self._terms:
+            if distance_lower_bound(north - n, east - e, c, s, a, b) < reach + lead:
                 out.append(ob)
         return out
