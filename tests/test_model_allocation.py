@@ -55,3 +55,33 @@ def test_thruster_curve_round_trips_and_clips():
     assert curve.force(3.0) == 2.2 and curve.command(-10.0) == -1.0
     with pytest.raises(ValueError):
         ThrusterCurve(((0.0, 0.0), (0.5, -1.0)))
+
+
+@pytest.mark.parametrize("disturbed", [False, True])
+def test_the_plants_written_out_rk4_is_rk4_of_the_core_model(disturbed):
+    """simulation.plant._rk4 inlines core.model.body_accelerations for speed: it must stay the
+    classical RK4 of Eqs. 25-26 (plus current and a sway force, when given)."""
+    import math
+
+    from usv_companion.simulation.plant import _rk4
+    rng = np.random.default_rng(5)
+    m = PAPER_MODEL
+    for _ in range(50):
+        x = tuple(rng.uniform(-1.0, 1.0, 6) * (5, 5, 3, 1.5, 0.5, 1.5))
+        f, T = rng.uniform(-3, 5), rng.uniform(-0.2, 0.2)
+        sway, cn, ce = (rng.uniform(-0.5, 0.5), *rng.uniform(-0.3, 0.3, 2)) if disturbed else (0.0, 0.0, 0.0)
+
+        def deriv(s):
+            _, _, yaw, vx, vy, w = s
+            ax, ay, aw = body_accelerations(m, vx, vy, w, f, T)
+            c, si = math.cos(yaw), math.sin(yaw)
+            return np.array([vx * c - vy * si + cn, vx * si + vy * c + ce, w, ax, ay + sway / m.m22, aw])
+
+        dt = 0.01
+        s0 = np.array(x)
+        k1 = deriv(s0)
+        k2 = deriv(s0 + 0.5 * dt * k1)
+        k3 = deriv(s0 + 0.5 * dt * k2)
+        k4 = deriv(s0 + dt * k3)
+        expected = s0 + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        assert _rk4(x, dt, m, f, T, sway, cn, ce) == pytest.approx(tuple(expected), rel=1e-12, abs=1e-13)
