@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import yaml
 
-from helpers import SCENARIOS
+from helpers import SCENARIOS, read_truth, wait_for, write_skid_mission
 from usv_companion.config import load_scenario
 from usv_companion.daemon.demo import mission_for, run_demo
 from usv_companion.mavlink.transport import free_tcp_port, free_udp_port
@@ -164,21 +164,11 @@ def test_run_command_flies_and_stops_on_sigterm(tmp_path):
     import signal
     import subprocess
     import sys
-    import time
 
     from usv_companion.daemon.demo import start_sitl, stop_process
 
     port = free_udp_port()
-    mission = tmp_path / "mission.yaml"
-    mission.write_text(yaml.safe_dump({
-        "vessel": str((SCENARIOS / "../vessels/paper_usv.yaml").resolve()),
-        "link": {"connect": f"udpin:127.0.0.1:{port}", "stream_rate_hz": 100},
-        "inputs": {"pose": "odometry", "target": "follow_target", "obstacles": ["ellipse"]},
-        "output": {"profile": "ardupilot_skid"},
-        "safety": {"arm": True, "mode": "MANUAL"},
-        "autopilot_params": {"MOT_SLEWRATE": 0},
-        "planner": {"hull_margin_m": 0.0},
-        "logs": {"directory": str(tmp_path)}}))
+    mission = write_skid_mission(tmp_path / "mission.yaml", port, tmp_path, planner={"hull_margin_m": 0.0})
     truth = tmp_path / "truth.json"
     scenario = with_sitl(tmp_path, "paper_sim_case2", {"truth_decimation_s": 0.02})
     sitl = start_sitl(scenario, port, truth, None, True, 200.0,
@@ -187,16 +177,7 @@ def test_run_command_flies_and_stops_on_sigterm(tmp_path):
                               stderr=subprocess.PIPE, text=True)
 
     def truth_doc():
-        try:
-            return json.loads(truth.read_text())
-        except (OSError, ValueError):
-            return {}
-
-    def wait_for(pred, seconds):                               # bounded polling of the truth file
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline and not pred():
-            time.sleep(0.1)
-        return pred()
+        return read_truth(truth)
 
     try:
         # under way: armed, in MANUAL and moving (setup takes a few wall seconds)

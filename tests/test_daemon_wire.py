@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 
-from helpers import SCENARIOS
+from helpers import SCENARIOS, read_truth, wait_for, write_skid_mission
 from sitl.testing import UdpRelay
 from usv_companion.config import load_scenario
 from usv_companion.daemon import demo
@@ -183,15 +183,8 @@ def test_item9_after_kill_9_the_thrust_stops_within_the_override_timeout(tmp_pat
     import subprocess
     import sys
 
-    import yaml
     port = free_udp_port()
-    mission = tmp_path / "mission.yaml"
-    mission.write_text(yaml.safe_dump({
-        "vessel": str((SCENARIOS / "../vessels/paper_usv.yaml").resolve()),
-        "link": {"connect": f"udpin:127.0.0.1:{port}", "stream_rate_hz": 100},
-        "inputs": {"pose": "odometry", "target": "follow_target", "obstacles": ["ellipse"]},
-        "output": {"profile": "ardupilot_skid"}, "safety": {"arm": True, "mode": "MANUAL"},
-        "autopilot_params": {"MOT_SLEWRATE": 0}, "logs": {"directory": str(tmp_path)}}))
+    mission = write_skid_mission(tmp_path / "mission.yaml", port, tmp_path)
     truth = tmp_path / "truth.json"
     from test_daemon_e2e import with_sitl
     scenario = with_sitl(tmp_path, "paper_sim_case2", {"truth_decimation_s": 0.02})
@@ -200,16 +193,7 @@ def test_item9_after_kill_9_the_thrust_stops_within_the_override_timeout(tmp_pat
                               stderr=subprocess.DEVNULL)
 
     def doc():
-        try:
-            return json.loads(truth.read_text())
-        except (OSError, ValueError):
-            return {}
-
-    def wait_for(pred, seconds):
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline and not pred():
-            time.sleep(0.1)
-        return pred()
+        return read_truth(truth)
 
     try:
         assert wait_for(lambda: doc().get("path_length_m", 0.0) > 0.5, 60.0)
