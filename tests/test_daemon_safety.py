@@ -304,6 +304,26 @@ def test_item1_obstacles_and_targets_that_cannot_be_are_refused():
     assert c.last_status.distance_to_target_m == pytest.approx(math.hypot(11.0, 10.0), abs=0.1)
 
 
+def test_item1_one_in_range_obstacle_report_that_cannot_follow_its_track_is_refused():
+    """A well-formed obstacle report whose position is in range but jumps 4 m in 0.1 s (the
+    wire fuzz's corrupted fields): dropped and counted, the obstacle stays where it was; a
+    second report there confirms the jump."""
+    c = ready(make())
+
+    def report(t, north):
+        return wire(d.MAVLink_usv_ellipse_obstacle_message(int(t * 1e6), 9, d.MAV_FRAME_LOCAL_NED,
+                                                           d.USV_ELLIPSE_FLAGS_STATIC, north, 3.0, 0.5, 0.5,
+                                                           0, 0, 0, 0))
+    c.on_message(report(0.0, 2.0), 0.0)
+    fly(c, 0.01, 0.05)
+    c.on_message(report(0.1, 6.0), 0.1)
+    assert c.counters["dropped_USV_ELLIPSE_OBSTACLE"] == 1
+    assert [(o.id, o.north) for o in c.obstacles(0.1)] == [(9, 2.0)]
+    c.on_message(report(0.2, 6.0), 0.2)
+    assert [(o.id, o.north) for o in c.obstacles(0.2)] == [(9, 6.0)]
+    assert c.counters["dropped_USV_ELLIPSE_OBSTACLE"] == 1
+
+
 # --- under load -------------------------------------------------------------------------------------
 def test_under_load_only_the_newest_pose_is_stepped():
     c = ready(make())

@@ -112,6 +112,50 @@ def test_out_of_order_reports_are_dropped():
     assert tr.active(1.0)[0].north == 0.0 and tr.counters["stale"] == 1
 
 
+# --- reports that disagree with their track --------------------------------------------------
+@pytest.mark.parametrize("corrupt", [dict(n=3.0), dict(a=40.0), dict(b=0.01), dict(vn=-6.0), dict(w=-1.0)],
+                         ids=["position", "major", "minor", "velocity", "turn_rate"])
+def test_one_report_that_disagrees_with_its_track_is_held_and_dropped(corrupt):
+    """A well-formed report whose fields are in range but cannot follow from the track (a
+    corrupted field, issue 11's wire fuzz): not folded in; the next report that agrees is."""
+    tr = ObstacleTracks()
+    base = dict(n=0.0, a=1.0, b=0.5, vn=0.0, w=0.0)
+    for k in range(5):
+        assert tr.update("ellipse", 1, E(1, base["n"], 0.0, base["a"], base["b"], 0.0, base["vn"], 0.0, base["w"]),
+                         0.1 * k, True) == 1
+    bad = {**base, **corrupt}
+    assert tr.update("ellipse", 1, E(1, bad["n"], 0.0, bad["a"], bad["b"], 0.0, bad["vn"], 0.0, bad["w"]),
+                     0.5, True) is None
+    assert tr.active(0.5)[0] == E(1, 0.0, 0.0)                       # the track as it was
+    assert tr.update("ellipse", 1, E(1, 0.0, 0.0), 0.6, True) == 1
+    assert tr.counters["held"] == 1 and tr.counters["jumps"] == 0 and tr.active(0.6)[0] == E(1, 0.0, 0.0)
+
+
+def test_a_real_jump_is_taken_on_the_second_report_that_agrees_with_it():
+    tr = ObstacleTracks()
+    for k in range(3):
+        tr.update("ellipse", 1, E(1, 0.0, 0.0), 0.1 * k, True)
+    assert tr.update("ellipse", 1, E(1, 4.0, 0.0), 0.3, True) is None      # a re-association ...
+    assert tr.update("ellipse", 1, E(1, 4.05, 0.0), 0.4, True) == 1        # ... confirmed
+    assert tr.active(0.4)[0].north == pytest.approx(4.05)
+    assert tr.counters["held"] == 1 and tr.counters["jumps"] == 1
+
+
+def test_moving_and_growing_within_the_bounds_is_never_held():
+    """A crosser at 3 m/s reported at 10 Hz, an AIS vessel reported every 10 s at 8 m/s with
+    10 m of position noise, a camera ellipse growing 20 % a frame as it comes closer."""
+    rng = np.random.default_rng(1)
+    tr = ObstacleTracks(expire_after_s=30.0)
+    for k in range(50):
+        t = 0.1 * k
+        tr.update("ellipse", 1, E(1, 3.0 * t, 0.0, vn=3.0), t, True)
+        tr.update("ellipse", 2, E(2, 0.0, 20.0, a=0.5 * 1.2 ** min(k, 10), b=0.3), t, False)
+    for k in range(10):
+        t = 10.0 * k
+        tr.update("ais", 5, E(5, 8.0 * t + rng.normal(0, 5), 100.0, a=10, b=3, vn=8.0), t, True)
+    assert tr.counters["held"] == 0 and tr.counters["updated"] == 49 * 2 + 9
+
+
 # --- expiry ----------------------------------------------------------------------------------
 def test_expiry_after_expire_after_s():
     tr = ObstacleTracks(expire_after_s=3.0)

@@ -65,12 +65,15 @@ class Picture:
                 ob = ellipse_from_message(msg)
                 check_obstacle(ob)
                 has_vel = bool(msg.flags & (d.USV_ELLIPSE_FLAGS_VELOCITY_VALID | d.USV_ELLIPSE_FLAGS_STATIC))
-                self.tracks.update("ellipse", msg.id, ob, self._stamp(t, msg, "USV_ELLIPSE_OBSTACLE"), has_vel)
+                if self.tracks.update("ellipse", msg.id, ob, self._stamp(t, msg, "USV_ELLIPSE_OBSTACLE"),
+                                      has_vel) is None:
+                    raise BadMessage(f"obstacle {msg.id} disagrees with its track (held for a second report)")
         elif kind == "AIS_VESSEL" and "ais" in sources and self.origin is not None:
             mmsi, ob = ellipse_from_ais(msg, self.origin.lat_deg, self.origin.lon_deg)
             check_obstacle(ob)
-            self.tracks.update("ais", mmsi, ob, t if t is not None else 0.0, ais_has_velocity(msg),
-                               ais_has_turn_rate(msg))
+            if self.tracks.update("ais", mmsi, ob, t if t is not None else 0.0, ais_has_velocity(msg),
+                                  ais_has_turn_rate(msg)) is None:
+                raise BadMessage(f"AIS vessel {mmsi} disagrees with its track (held for a second report)")
         elif kind == "OBSTACLE_DISTANCE" and "obstacle_distance" in sources:
             if estimate is not None:                 # placed with the latest estimated pose
                 n, e, yaw = estimate

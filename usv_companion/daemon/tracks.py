@@ -9,6 +9,7 @@ Pure: no I/O, no clocks, no logging handlers; time is the caller's (vehicle time
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Hashable, Iterable, Optional
 
@@ -16,6 +17,21 @@ from typing import Hashable, Iterable, Optional
 from usv_companion.core.association import greedy_gated_match, too_round_to_orient
 from usv_companion.core.enclosing import enclose_ellipses, touching_groups, wrap_half_turn
 from usv_companion.core.types import EllipseObstacle
+
+#: A keyed report agrees with its track (see `reports_agree`) if it lies within
+#: JUMP_M + JUMP_FRACTION * (larger semi-axis) + (track speed + SPEED_SLACK_MPS) * dt of the
+#: track's prediction, its semi-axes within a factor SIZE_RATIO (plus SIZE_SLACK_M) of the
+#: track's, and, where the report carries them, its velocity within VELOCITY_SLACK_MPS +
+#: ACCEL_MPS2 * dt and its turn rate within TURN_RATE_SLACK + TURN_ACCEL * dt of the track's.
+JUMP_M = 0.25
+JUMP_FRACTION = 0.1
+SPEED_SLACK_MPS = 2.0
+SIZE_RATIO = 1.5
+SIZE_SLACK_M = 0.2
+VELOCITY_SLACK_MPS = 1.0
+ACCEL_MPS2 = 5.0
+TURN_RATE_SLACK = 0.5
+TURN_ACCEL = 2.0
 
 #: Id ranges for tracks whose source has no usable id: [start, end).
 UNKEYED_IDS = (20000, 30000)
@@ -62,6 +78,24 @@ class _Track:
     north: _AlphaBeta
     east: _AlphaBeta
     phi: _AlphaBeta                 # orientation, unwrapped modulo pi
+    held: Optional[tuple[float, EllipseObstacle]] = None   # a report that disagreed, awaiting a second
+
+
+def reports_agree(prev: EllipseObstacle, dt: float, new: EllipseObstacle, has_velocity: bool,
+                  has_turn_rate: bool) -> bool:
+    """Can `new` be the obstacle `prev` was, dt seconds on (thresholds above)? One report
+    that cannot (a corrupted field that is still in range) is held, not folded in."""
+    dt = abs(dt)
+    speed = math.hypot(prev.vn, prev.ve)
+    reach = JUMP_M + JUMP_FRACTION * max(prev.a, prev.b) + (speed + SPEED_SLACK_MPS) * dt
+    if math.hypot(new.north - (prev.north + prev.vn * dt), new.east - (prev.east + prev.ve * dt)) > reach:
+        return False
+    for old_axis, new_axis in ((prev.a, new.a), (prev.b, new.b)):
+        if not old_axis / SIZE_RATIO - SIZE_SLACK_M <= new_axis <= old_axis * SIZE_RATIO + SIZE_SLACK_M:
+            return False
+    if has_velocity and math.hypot(new.vn - prev.vn, new.ve - prev.ve) > VELOCITY_SLACK_MPS + ACCEL_MPS2 * dt:
+        return False
+    return not (has_turn_rate and abs(new.turn_rate - prev.turn_rate) > TURN_RATE_SLACK + TURN_ACCEL * dt)
 
 
 
@@ -71,7 +105,8 @@ class ObstacleTracks:
     Each track's shape and position are its latest report (what was seen encloses the
     obstacle); the filters only supply the velocity and turn rate a report does not carry.
     `counters` counts created, updated, expired, removed, merged (merged ellipses emitted by
-    `active`, cumulative), stale (out-of-order reports dropped) and id_conflicts.
+    `active`, cumulative), stale (out-of-order reports dropped), id_conflicts, held (reports
+    that disagreed with their track) and jumps (held reports confirmed by the next).
     """
 
     def __init__(self, expire_after_s: float = 3.0, gate_m: float = 1.0,
@@ -90,7 +125,7 @@ class ObstacleTracks:
         self._tracks: dict[tuple[str, Hashable], _Track] = {}
         self._next = {UNKEYED_IDS: UNKEYED_IDS[0], AIS_IDS: AIS_IDS[0], CONFLICT_IDS: CONFLICT_IDS[0]}
         self.counters = {"created": 0, "updated": 0, "expired": 0, "removed": 0, "merged": 0,
-                         "stale": 0, "id_conflicts": 0}
+                         "stale": 0, "id_conflicts": 0, "held": 0, "jumps": 0}
         # `active`'s memory of the last call: pair tests, groups and enclosures are reused
         # while the ellipses involved are exactly equal (static or unchanged tracks)
         self._pairs: dict = {}
@@ -103,12 +138,16 @@ class ObstacleTracks:
 
     # --- reports -----------------------------------------------------------------------------
     def update(self, source: str, key: Hashable, ellipse: EllipseObstacle, t: float,
-               has_velocity: bool, has_turn_rate: Optional[bool] = None) -> int:
-        """Fold in a keyed report (dialect id, AIS MMSI, chart id); returns the track id.
+               has_velocity: bool, has_turn_rate: Optional[bool] = None) -> Optional[int]:
+        """Fold in a keyed report (dialect id, AIS MMSI, chart id); returns the track id, or
+        None for a report held because it disagrees with its track (`reports_agree`).
 
         Dialect and chart tracks keep the sender's id (a fresh one from 40000 up if another
         live track holds it); sources in `allocated_sources` (AIS) get ids from 30000 up. When
         `has_velocity` (and `has_turn_rate`, default: same) is False, the rate is estimated.
+        A held report is dropped if the next one agrees with the track, and taken (the
+        obstacle did jump: a re-association, a new fix) if the next one agrees with it; the
+        track keeps its last agreed state meanwhile. Counted as `held` and `jumps`.
         """
         self.expire(t)
         tr = self._tracks.get((source, key))
@@ -122,7 +161,19 @@ class ObstacleTracks:
                 tid = int(ellipse.id)
             self._create(tid, source, key, ellipse, t)
             return tid
-        self._fold(tr, ellipse, t, has_velocity, has_velocity if has_turn_rate is None else has_turn_rate)
+        has_turn_rate = has_velocity if has_turn_rate is None else has_turn_rate
+        if t >= tr.t and not reports_agree(tr.last, t - tr.t, ellipse, has_velocity, has_turn_rate):
+            held = tr.held
+            if held is None or not reports_agree(held[1], t - held[0], ellipse, has_velocity, has_turn_rate):
+                tr.held = (t, ellipse)
+                self.counters["held"] += 1
+                return None
+            self.counters["jumps"] += 1
+            tr.north.reset(ellipse.north, ellipse.vn)
+            tr.east.reset(ellipse.east, ellipse.ve)
+            tr.phi.reset(ellipse.orientation, ellipse.turn_rate)
+        tr.held = None
+        self._fold(tr, ellipse, t, has_velocity, has_turn_rate)
         return tr.id
 
     def update_unkeyed(self, source: str, ellipses: list[EllipseObstacle], t: float) -> list[int]:
