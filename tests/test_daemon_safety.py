@@ -267,6 +267,24 @@ def test_rc_channels_long_after_the_last_override_change_nothing():
     assert [o for o in out if o.msg.get_type() == "RC_CHANNELS_OVERRIDE"]      # still flying
 
 
+@pytest.mark.parametrize("relocked, skew", [(True, False), (False, False), (True, True)])
+def test_item5_a_vehicle_restarted_within_a_second_at_a_new_address_is_seen_to_restart(relocked, skew):
+    """The old vehicle spoke until 0.6 s (less than the clock's 1 s back tolerance); the link
+    then hears one at a new address from 0.05 s: a restart, but only after the re-lock (without
+    it a 0.55 s step back is jitter), and not when the new address carries the same timeline
+    with message-type skew (NAT rebinding)."""
+    c = make()
+    for i in range(1, 7):
+        c.on_message(servo(0.1 * i), 0.1 * i)
+    assert c.clock.now == pytest.approx(0.6)
+    if relocked:
+        c.on_relocked()
+    times = [0.58, 0.61, 0.62, 0.63] if skew else [0.05, 0.06, 0.07, 0.08]
+    for k, t in enumerate(times):
+        c.on_message(servo(t), 0.7 + 0.01 * k)
+    assert c.clock.reboots == (1 if relocked and not skew else 0)
+
+
 def test_item7_a_restart_is_not_mistaken_for_the_operators_disarm():
     c = engaged_companion()
     run_ticks(c, 6.0, 1.0, armed=True, mode=MANUAL)

@@ -255,6 +255,7 @@ class Companion:
         lock before was not it): forget what the old address said of arming and mode, start
         the engagement afresh (an operator's hold stays) and ask for everything again."""
         self.log.add("event", t=self.clock.now, event="relocked")
+        self.clock.expect_new_timeline()
         self.autopilot.forget_state()
         self.handshake.restart()
         self.engagement.restart(self._now)

@@ -69,21 +69,32 @@ class VehicleClock:
     than `back_s` behind, is believed only when `confirm` messages in a row agree on the new
     timeline (within `agree_s` of each other): then a backward move counts as a restart of
     the autopilot (`reboots`). One message with an absurd time stamp changes nothing.
+    After `expect_new_timeline` (the link heard the vehicle at a new address) a backward move
+    of more than `rebase_s` (beyond the skew between message types) is put to the same
+    confirmation, so a vehicle restarted less than `back_s` after it last spoke is still seen
+    to restart.
     """
 
     def __init__(self, max_forward_s: float = 5.0, back_s: float = 1.0, confirm: int = 3,
-                 agree_s: float = 1.0):
+                 agree_s: float = 1.0, rebase_s: float = 0.1):
         self.now: Optional[float] = None
         self.reboots = 0
         self.jumps_refused = 0
         self.max_forward_s, self.back_s, self.confirm, self.agree_s = max_forward_s, back_s, confirm, agree_s
+        self.rebase_s = rebase_s
         self._candidate: Optional[tuple[float, int]] = None     # (newest time, messages)
+        self._rebase = False
+
+    def expect_new_timeline(self) -> None:
+        self._rebase = True
 
     def observe(self, msg) -> Optional[float]:
         t = message_time_s(msg)
         if t is None:
             return self.now
-        if self.now is None or self.now - self.back_s <= t <= self.now + self.max_forward_s:
+        back = min(self.rebase_s, self.back_s) if self._rebase else self.back_s
+        if self.now is None or self.now - back <= t <= self.now + self.max_forward_s:
+            self._rebase = False
             if self.now is None or t > self.now:
                 self.now = t
             self._candidate = None
@@ -98,7 +109,7 @@ class VehicleClock:
         if c[1] >= self.confirm:
             if c[0] < self.now:
                 self.reboots += 1                # the autopilot restarted: follow its clock
-            self.now, self._candidate = c[0], None
+            self.now, self._candidate, self._rebase = c[0], None, False
         return self.now
 
 
