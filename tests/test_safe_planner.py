@@ -155,13 +155,14 @@ def test_a_small_slender_ellipse_is_circled_no_faster_than_the_vessel_turns():
 def test_the_bow_limit_never_backs_the_vessel_into_an_obstacle_astern():
     """Bow 0.02 m from one ellipse closing at 0.3 m/s, stern 0.05 m from another: backing away
     from the first at its speed would reverse into the second, so the vessel backs no faster
-    than the barrier allows toward the one astern; with nothing astern it backs off at 0.3."""
+    than the barrier allows toward the one astern; with nothing astern it backs off at 0.3.
+    (Filter margin 0.02 m, so that both lie outside it.)"""
     ahead = EllipseObstacle(1, 1.02, 0.0, 1.0, 1.0, vn=-0.3)    # closing in on the bow
     astern = EllipseObstacle(2, -1.05, 0.0, 1.0, 1.0)
     target = TargetState(0.0, 30.0)
-    pinned = Planner(PlannerConfig())
+    pinned = Planner(PlannerConfig(barrier_margin_m=0.02))
     pinned.update(0.0, 0.0, 0.0, (0.0, 0.0), target, [ahead, astern])
-    free = Planner(PlannerConfig())
+    free = Planner(PlannerConfig(barrier_margin_m=0.02))
     free.update(0.0, 0.0, 0.0, (0.0, 0.0), target, [ahead])
     assert free.bow_speed_limit(0.0, 0.0, 0.0, 0.0) == pytest.approx(-0.3)
     allowed_astern = pinned.barrier.speed_limit_along(0.0, 0.0, 0.0, -1.0, 0.0)
@@ -171,7 +172,7 @@ def test_the_bow_limit_never_backs_the_vessel_into_an_obstacle_astern():
 
 def test_the_filter_rate_leaves_time_for_a_quarter_turn():
     """Safe mode bounds the barrier rate by the vessel's top yaw rate over pi/2 (and braking);
-    the paper mode's filter keeps the configured rate."""
+    the paper mode's filter keeps the configured rate. The margin defaults per mode."""
     from usv_companion.config import load_vessel
     from usv_companion.core.safety import braking_rate
     from helpers import VESSELS
@@ -185,6 +186,9 @@ def test_the_filter_rate_leaves_time_for_a_quarter_turn():
     slow = load_vessel(VESSELS / "workboat_2m.yaml")
     assert max_yaw_rate(slow) / (0.5 * math.pi) < 0.6            # the bound binds for the workboat
     assert Planner(PlannerConfig(barrier_rate=2.0), slow).barrier.rate < 0.6
+    assert Planner(PlannerConfig()).barrier.margin_m == 0.1
+    assert Planner(PlannerConfig(paper_mode=True)).barrier_margin_m == 0.02
+    assert Planner(PlannerConfig(barrier_margin_m=0.3)).barrier.margin_m == 0.3
 
 
 @pytest.mark.parametrize("count", [8, 40])

@@ -71,6 +71,13 @@ _VECTORISE_ABOVE = 16
 _DIFF_STEP_S = 1e-3
 
 
+#: the safety filter's margin beyond the hull-inflated ellipses, safe mode (docs/planner.md,
+#: rule 6): the tracking error of a vessel squeezed between two obstacles at a crawl; the paper
+#: mode keeps the first version's PAPER_MARGIN_M
+SAFE_MARGIN_M = 0.1
+PAPER_MARGIN_M = 0.02
+
+
 @dataclass(frozen=True)
 class PlannerConfig:
     target_gain: float = 0.25          # k_bar on the transitional target trajectory
@@ -84,7 +91,8 @@ class PlannerConfig:
     switch_margin_m: float = 0.25
     urgent_distance_m: float = 0.0
     barrier_rate: float = 2.0          # 1/s; 0 disables the safety filter (paper mode)
-    barrier_margin_m: float = 0.02     # the filter keeps this far outside the inflated ellipses
+    barrier_margin_m: Optional[float] = None   # the filter keeps this far outside the inflated
+                                               # ellipses (None: SAFE_MARGIN_M, paper mode 0.02)
     barrier_range_m: float = 0.5       # paper mode: obstacles nearer than this are filtered
     paper_mode: bool = False           # the paper's method (see the module docstring)
     clearance_hull_lengths: float = 0.25   # safe mode: limit cycles this far beyond the inflation
@@ -127,7 +135,9 @@ class Planner:
         # a quarter turn onto the boundary (its top yaw rate over pi/2; docs/safe-navigation.md)
         gamma = min(config.barrier_rate, brake, max_yaw_rate(vessel) / (0.5 * math.pi) if self.safe else math.inf)
         self._lead_s = 1.0 / brake              # the time to stop from the cap
-        self.barrier = BarrierFilter(gamma if config.barrier_rate > 0.0 else 0.0, config.barrier_margin_m, cap,
+        margin = config.barrier_margin_m
+        self.barrier_margin_m = margin if margin is not None else SAFE_MARGIN_M if self.safe else PAPER_MARGIN_M
+        self.barrier = BarrierFilter(gamma if config.barrier_rate > 0.0 else 0.0, self.barrier_margin_m, cap,
                                      lookahead_s=self._lead_s)
         a_brake = gamma * cap if gamma > 0.0 else math.inf
         self.urgent_m = max(config.urgent_distance_m,
@@ -381,7 +391,7 @@ class Planner:
         cfg = self.config
         if cfg.barrier_rate <= 0.0:
             return -1.0
-        return max(cfg.barrier_range_m, 1.5 * cfg.speed_cap_mps / cfg.barrier_rate) + cfg.barrier_margin_m
+        return max(cfg.barrier_range_m, 1.5 * cfg.speed_cap_mps / cfg.barrier_rate) + self.barrier_margin_m
 
     @staticmethod
     def _blocks(ob: EllipseObstacle, north, east, target, s: float) -> Optional[float]:
@@ -410,7 +420,7 @@ class Planner:
             self._guarded = []
             return
         active_id = self.plan.obstacle_id if self.plan is not None else None
-        self._guarded = [(ob.inflated(cfg.barrier_margin_m), False) for ob in near if ob.id != active_id]
+        self._guarded = [(ob.inflated(self.barrier_margin_m), False) for ob in near if ob.id != active_id]
         if active is not None and active.id == active_id:
             self._guarded.append((active, True))
 
