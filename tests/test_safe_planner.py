@@ -186,7 +186,7 @@ def test_the_filter_rate_leaves_time_for_a_quarter_turn():
     slow = load_vessel(VESSELS / "workboat_2m.yaml")
     assert max_yaw_rate(slow) / (0.5 * math.pi) < 0.6            # the bound binds for the workboat
     assert Planner(PlannerConfig(barrier_rate=2.0), slow).barrier.rate < 0.6
-    assert Planner(PlannerConfig()).barrier.margin_m == 0.1
+    assert Planner(PlannerConfig()).barrier.margin_m == pytest.approx(0.5 * 1.2 * 2.405 / 12.992)
     assert Planner(PlannerConfig(paper_mode=True)).barrier_margin_m == 0.02
     assert Planner(PlannerConfig(barrier_margin_m=0.3)).barrier.margin_m == 0.3
 

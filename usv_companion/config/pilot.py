@@ -175,7 +175,8 @@ PLANNER = Record(PlannerConfig, {
     "urgent_distance_m": Num("[0, 1000]", "m", "a blocking entry nearer than this ignores the dwell"),
     "barrier_rate": Num("[0, 100]", "1/s", "safety filter on the other ellipses; 0 = the paper literally"),
     "barrier_margin_m": Num("[0, 10]", "m", "the filter keeps this far outside the (inflated) ellipses "
-                            "(none: 0.1 in the safe mode, 0.02 in the paper mode)", None),
+                            "(none: in the safe mode half the cap times the hull's sway time m22/d2, 0.11 m for the paper's "
+                            "vessel; 0.02 in the paper mode)", None),
     "barrier_range_m": Num("[0, 1000]", "m", "paper mode: ellipses within this distance are filtered "
                            "(at least 1.5 `speed_cap_mps` / `barrier_rate`)"),
     "paper_mode": Flag("the paper's method as it states it (default: the safe mode, docs/planner.md)"),

@@ -71,10 +71,7 @@ _VECTORISE_ABOVE = 16
 _DIFF_STEP_S = 1e-3
 
 
-#: the safety filter's margin beyond the hull-inflated ellipses, safe mode (docs/planner.md,
-#: rule 6): the tracking error of a vessel squeezed between two obstacles at a crawl; the paper
-#: mode keeps the first version's PAPER_MARGIN_M
-SAFE_MARGIN_M = 0.1
+#: the paper mode's safety-filter margin beyond the (inflated) ellipses (the first version's)
 PAPER_MARGIN_M = 0.02
 
 
@@ -92,7 +89,7 @@ class PlannerConfig:
     urgent_distance_m: float = 0.0
     barrier_rate: float = 2.0          # 1/s; 0 disables the safety filter (paper mode)
     barrier_margin_m: Optional[float] = None   # the filter keeps this far outside the inflated
-                                               # ellipses (None: SAFE_MARGIN_M, paper mode 0.02)
+                                               # ellipses (None: safe_filter_margin, paper mode 0.02)
     barrier_range_m: float = 0.5       # paper mode: obstacles nearer than this are filtered
     paper_mode: bool = False           # the paper's method (see the module docstring)
     clearance_hull_lengths: float = 0.25   # safe mode: limit cycles this far beyond the inflation
@@ -136,7 +133,9 @@ class Planner:
         gamma = min(config.barrier_rate, brake, max_yaw_rate(vessel) / (0.5 * math.pi) if self.safe else math.inf)
         self._lead_s = 1.0 / brake              # the time to stop from the cap
         margin = config.barrier_margin_m
-        self.barrier_margin_m = margin if margin is not None else SAFE_MARGIN_M if self.safe else PAPER_MARGIN_M
+        if margin is None:
+            margin = safe_filter_margin(vessel, cap) if self.safe else PAPER_MARGIN_M
+        self.barrier_margin_m = margin
         self.barrier = BarrierFilter(gamma if config.barrier_rate > 0.0 else 0.0, self.barrier_margin_m, cap,
                                      lookahead_s=self._lead_s)
         a_brake = gamma * cap if gamma > 0.0 else math.inf
@@ -503,6 +502,16 @@ class Planner:
 
     def _refresh_target(self, t: float, target: TargetState):
         self._field = TargetField(target, t, self._field.gain)
+
+
+def safe_filter_margin(vessel: Vessel, speed_cap: float) -> float:
+    """The safe mode's filter margin (m) beyond the hull-inflated ellipses: how far a sway of
+    half the cap drifts while the hull's sway damping stops it, 0.5 V m22 / d2 (Eq. 26 taken
+    linear; 0.11 m for the paper's vessel at 1.2 m/s). The filter shapes the desired velocity,
+    which the underactuated boat follows only through its heading: a boat squeezed between two
+    obstacles at a crawl, pivoting, is carried sideways by what sway it has."""
+    m = vessel.model
+    return 0.5 * speed_cap * m.m22 / m.d2 if m.d2 > 0.0 else 0.0
 
 
 def max_yaw_rate(vessel: Vessel) -> float:
