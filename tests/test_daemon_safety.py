@@ -342,6 +342,25 @@ def test_item1_one_in_range_obstacle_report_that_cannot_follow_its_track_is_refu
     assert c.counters["dropped_USV_ELLIPSE_OBSTACLE"] == 1
 
 
+def test_item1_a_replayed_or_reordered_target_report_does_not_move_the_target_back():
+    """A FOLLOW_TARGET no newer than the last one taken (a replay, a reordered datagram) is
+    refused and counted: the wire fuzz once had the target jump back onto the vessel, which
+    then reported it caught. A stamp ahead of the vehicle clock is refused without blocking later reports."""
+    c = ready(make())
+    c.on_message(servo(0.5), 0.5)                                    # the vehicle clock at 0.5 s
+    c.on_message(follow(0.50, 5.0, 5.0), 0.5)
+    c.on_message(follow(0.60, 5.1, 5.0), 0.6)
+    dropped = c.counters["dropped_FOLLOW_TARGET"]
+    c.on_message(follow(0.50, 5.0, 5.0), 0.61)                       # the first one, replayed
+    c.on_message(follow(0.60, 0.0, 0.0), 0.62)                       # same stamp, other place
+    assert c.counters["dropped_FOLLOW_TARGET"] == dropped + 2
+    assert c.picture.target.at(0.62).north == pytest.approx(5.1, abs=0.02)
+    c.on_message(follow(4.0, 0.0, 0.0), 0.63)                        # 3.5 s ahead: refused ...
+    c.on_message(follow(0.70, 5.2, 5.0), 0.7)                        # ... and not a lockout
+    assert c.counters["dropped_FOLLOW_TARGET"] == dropped + 3
+    assert c.picture.target.at(0.7).north == pytest.approx(5.2, abs=0.02)
+
+
 # --- under load -------------------------------------------------------------------------------------
 def test_under_load_only_the_newest_pose_is_stepped():
     c = ready(make())

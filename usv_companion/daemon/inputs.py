@@ -168,13 +168,25 @@ class PoseInput:
 
 
 class TargetInput:
-    """The target from FOLLOW_TARGET, another system's GLOBAL_POSITION_INT, or the mission."""
+    """The target from FOLLOW_TARGET, another system's GLOBAL_POSITION_INT, or the mission.
+
+    Reports come in the order of their own time stamps (`stamp`): one no newer than the last
+    taken is refused (a replay or a reordered datagram would move the target back, and a
+    target that jumped back onto the vessel was once "caught" that way by the wire fuzz),
+    unless it is more than `SENDER_RESTART_S` older (the sender restarted its clock)."""
+
+    SENDER_RESTART_S = 10.0
 
     def __init__(self, source: str, system_id: Optional[int] = None, motion=None):
         self.source, self.system_id, self.motion = source, system_id, motion
         self.origin: Optional[Origin] = None
         self.state: Optional[TargetState] = None
         self.t: Optional[float] = None
+        self.stamp: Optional[float] = None         # the last taken report's own time stamp (s)
+
+    def restart(self) -> None:
+        """The autopilot restarted: its clock, and so its reports' stamps, start again."""
+        self.state = self.t = self.stamp = None
 
     def feed(self, msg) -> bool:
         """Take a message; True when it updated the target."""
@@ -194,12 +206,14 @@ class TargetInput:
         return False
 
     def _set(self, t, lat, lon, vn, ve) -> bool:
+        if self.stamp is not None and self.stamp - self.SENDER_RESTART_S < t <= self.stamp:
+            raise BadInput(f"target report stamped {t:.3f} s, not after the last ({self.stamp:.3f} s)")
         if not (-90e7 <= lat <= 90e7 and -180e7 <= lon <= 180e7):
             raise BadInput("target position out of range")
         if abs(vn) > MAX_OBJECT_SPEED_MPS or abs(ve) > MAX_OBJECT_SPEED_MPS:
             raise BadInput(f"target velocity beyond {MAX_OBJECT_SPEED_MPS:g} m/s")
         n, e = global_to_local(self.origin.lat_deg, self.origin.lon_deg, lat / 1e7, lon / 1e7)
-        self.state, self.t = TargetState(n, e, vn, ve), t
+        self.state, self.t, self.stamp = TargetState(n, e, vn, ve), t, t
         return True
 
     def at(self, t: float, max_age_s: float = 5.0) -> Optional[TargetState]:

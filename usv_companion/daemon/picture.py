@@ -39,6 +39,7 @@ class Picture:
     def restart(self) -> None:
         """The autopilot restarted: its obstacle reports start afresh."""
         self.tracks = self._new_tracks()
+        self.target.restart()
 
     # --- origin ----------------------------------------------------------------------------
     def set_origin(self, origin: Origin, source: str, t: Optional[float] = None) -> bool:
@@ -82,7 +83,7 @@ class Picture:
                     check_obstacle(ob)
                 self.tracks.update_unkeyed("range", found, self._stamp(t, msg, "OBSTACLE_DISTANCE"))
         else:
-            before = (self.target.state, self.target.t)
+            before = (self.target.state, self.target.t, self.target.stamp)
             if self.target.feed(msg):
                 try:
                     check_target(self.target.state)
@@ -90,7 +91,7 @@ class Picture:
                         self.target.t = self._now()
                     check_time(self.target.t, self._now(), "target")
                 except BadMessage:
-                    self.target.state, self.target.t = before
+                    self.target.state, self.target.t, self.target.stamp = before
                     raise
 
     def _now(self) -> Optional[float]:
