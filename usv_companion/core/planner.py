@@ -129,7 +129,7 @@ class Planner:
         self._merger = Merger(vessel.length_m) if self.safe and config.merge_touching else None
         brake = braking_rate(vessel.max_reverse_n, m.m11, m.d1, m.alpha1, cap)
         # safe mode: no faster than the vessel can shed the approach speed (braking) or turn
-        # a quarter turn onto the boundary (its top yaw rate over pi/2; docs/safe-navigation.md)
+        # a quarter turn onto the boundary (its top yaw rate over pi/2; docs/planner.md, rule 6)
         gamma = min(config.barrier_rate, brake, max_yaw_rate(vessel) / (0.5 * math.pi) if self.safe else math.inf)
         self._lead_s = 1.0 / brake              # the time to stop from the cap
         margin = config.barrier_margin_m

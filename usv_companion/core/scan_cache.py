@@ -143,7 +143,7 @@ class WatchIndex:
         rate, margin_m = barrier.rate, barrier.margin_m
         self.vector = len(hull) > VECTORISE_ABOVE and rate > 0.0
         self._anchor: tuple[float, float, float, list] | None = None
-        self.margin_m, self.rate = margin_m, rate
+        self.rate = rate
         if not self.vector and rate > 0.0:
             # watch's own test, with what does not change kept
             self._terms = []
