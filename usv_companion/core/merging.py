@@ -62,6 +62,7 @@ class Merger:
         self._groups: list[list[int]] = []
         self._pairs: dict = {}
         self._touching: dict = {}
+        self._touching_used: dict = {}
         self._trace: list | None = None
         self._last: tuple | None = None
 
@@ -79,7 +80,7 @@ class Merger:
             self._groups = touching_groups(inflated, 0.5 * self.gap_m, self._pairs)
             self._groups_of = inflated
         computed, self._trace = self.enclosures_computed, []
-        self._touching_used: dict = {}
+        self._touching_used = {}
         out = self._plan(self._groups, inflated, north, east, target_north, target_east)
         self._touching = self._touching_used
         # the same inputs with every vessel-inside test answered alike give this answer again,

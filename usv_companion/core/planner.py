@@ -135,8 +135,7 @@ class Planner:
         margin = config.barrier_margin_m
         if margin is None:
             margin = safe_filter_margin(vessel, cap) if self.safe else PAPER_MARGIN_M
-        self.barrier_margin_m = margin
-        self.barrier = BarrierFilter(gamma if config.barrier_rate > 0.0 else 0.0, self.barrier_margin_m, cap,
+        self.barrier = BarrierFilter(gamma if config.barrier_rate > 0.0 else 0.0, margin, cap,
                                      lookahead_s=self._lead_s)
         a_brake = gamma * cap if gamma > 0.0 else math.inf
         self.urgent_m = max(config.urgent_distance_m,
@@ -149,6 +148,11 @@ class Planner:
             _clearance_for, self._swept)
         self._blocking: Optional[BlockingIndex] = None
         self._watching: Optional[WatchIndex] = None
+
+    @property
+    def barrier_margin_m(self) -> float:
+        """The filter's margin in force (the configured one, or the mode's default)."""
+        return self.barrier.margin_m
 
     # --- the field in force ---------------------------------------------------------------
     def desired(self, north: float, east: float, t: float) -> tuple[float, float]:
