@@ -11,6 +11,7 @@ import pytest
 from usv_companion.core.geometry import level
 from usv_companion.core.planner import Planner, PlannerConfig, max_yaw_rate
 from usv_companion.core.prediction import blocking_entry, rotation_sense
+from usv_companion.core.safety import BarrierFilter
 from usv_companion.core.types import EllipseObstacle, TargetState
 from usv_companion.core.vessel import Vessel
 
@@ -216,3 +217,25 @@ def test_the_watch_index_keeps_every_obstacle_the_filter_watches(count):
             assert {o.id for o in index.candidates(n, e, lead)} == full
         watched_any += len(full)
     assert watched_any > 100
+
+
+def test_the_filter_meets_every_watched_constraint_at_once():
+    """A vessel squeezed between a small static obstacle (south-east) and a crosser closing
+    from the north-west (a replayed campaign collision, s1_00049_crossing): the filter's
+    constraints, at the vessel and at its look-ahead point, are all met by its output, where
+    correcting for one after the other leaves the last ones' corrections undone."""
+    static = EllipseObstacle(4, -0.35, 0.30, 0.45, 0.15, math.radians(92.4))
+    crosser = EllipseObstacle(1, 1.2, -0.70, 1.43, 0.75, math.radians(178.4), vn=-0.25, ve=0.0)
+    f = BarrierFilter(1.2, 0.0, 1.2, lookahead_s=0.5)
+    f.watch(0.0, 0.0, 0.0, [static, crosser], velocity=(-0.2, -0.2))
+    assert sorted(o.id for o in f.watched) == [1, 4]
+    rows = f._constraints(0.0, 0.0, 0.0) + f._constraints(f._lead[0], f._lead[1], 0.5)
+    one_at_a_time = [-0.6, -0.4]
+    for gn, ge, need, _ in rows:
+        deficit = need - (gn * one_at_a_time[0] + ge * one_at_a_time[1])
+        if deficit > 0.0:
+            one_at_a_time[0] += deficit * gn / (gn * gn + ge * ge)
+            one_at_a_time[1] += deficit * ge / (gn * gn + ge * ge)
+    assert min(gn * one_at_a_time[0] + ge * one_at_a_time[1] - need for gn, ge, need, _ in rows) < -0.05
+    vn, ve = f.apply(0.0, 0.0, 0.0, -0.6, -0.4)
+    assert min(gn * vn + ge * ve - need for gn, ge, need, _ in rows) >= -1e-9

@@ -187,6 +187,8 @@ PLANNER = Record(PlannerConfig, {
                                "top yaw rate (0: no limit)"),
     "horizon_s": Num("[0, 600]", "s", "safe mode: how far ahead moving obstacles are predicted"),
     "merge_touching": Flag("safe mode: touching inflated ellipses are planned around as one"),
+    "stall_s": Num("[0, 600]", "s", "safe mode: a limit cycle the safety filter has held the vessel "
+                   "still on this long is reversed (0: never)"),
 }, checks=[NotBoth("inflation_m", "hull_margin_m")])
 
 CONTROLLER = Record(ControllerConfig, {

@@ -74,6 +74,9 @@ _DIFF_STEP_S = 1e-3
 #: the paper mode's safety-filter margin beyond the (inflated) ellipses (the first version's)
 PAPER_MARGIN_M = 0.02
 
+#: a limit cycle is stalled when the filter leaves less than this fraction of the speed cap
+STALL_FRACTION = 0.05
+
 
 @dataclass(frozen=True)
 class PlannerConfig:
@@ -97,6 +100,8 @@ class PlannerConfig:
     cycle_turn_fraction: float = 0.5   # safe mode: cycles ask at most this of the vessel's yaw rate
     horizon_s: float = 8.0             # safe mode: how far ahead moving obstacles are predicted
     merge_touching: bool = True        # safe mode: touching inflated ellipses planned as one
+    stall_s: float = 5.0               # safe mode: a cycle the filter has stalled this long is
+                                       # reversed (0: never)
 
 
 @dataclass(frozen=True)
@@ -148,6 +153,7 @@ class Planner:
             _clearance_for, self._swept)
         self._blocking: Optional[BlockingIndex] = None
         self._watching: Optional[WatchIndex] = None
+        self._stalled_since: Optional[float] = None
 
     @property
     def barrier_margin_m(self) -> float:
@@ -250,7 +256,40 @@ class Planner:
             hits, cur_ob, near = self._scan_vectorised(north, east, target, ObstacleSet.of(obstacles))
         else:
             hits, cur_ob, near = self._scan(north, east, target, obstacles)
-        return self._select(t, north, east, vel, target, hits, cur_ob, near)
+        changed = self._select(t, north, east, vel, target, hits, cur_ob, near)
+        if changed:
+            self._stalled_since = None
+        elif self.safe and self.config.stall_s > 0.0 and self._stalled(t, north, east):
+            self._reverse(t, north, east, vel, target, cur_ob)
+            self._watch(t, north, east, near, cur_ob)
+            changed = True
+        return changed
+
+    def _stalled(self, t: float, north: float, east: float) -> bool:
+        """True once the safety filter has held the vessel on its limit cycle for `stall_s`:
+        the field asks for speed (over STALL_FRACTION of the cap, three times over) and the
+        filter leaves less than STALL_FRACTION of the cap. That is the cusp deadlock of two
+        touching ellipses the vessel is already between (docs/planner.md, rule 10): the cycle
+        of one leads into the other, where the filter stops it."""
+        if self.plan is None or self.plan.kind != "limit_cycle" or not self.barrier.watched:
+            self._stalled_since = None
+            return False
+        cap = self.config.speed_cap_mps
+        fn, fe = self.desired(north, east, t)
+        wn, we = self._field.velocity(north, east, t)
+        wanted = min(math.hypot(wn, we), cap)
+        if math.hypot(fn, fe) >= STALL_FRACTION * cap or wanted <= 3.0 * STALL_FRACTION * cap:
+            self._stalled_since = None
+            return False
+        if self._stalled_since is None:
+            self._stalled_since = t
+        return t - self._stalled_since >= self.config.stall_s
+
+    def _reverse(self, t, north, east, vel, target, ob: EllipseObstacle):
+        """Circle the same obstacle the other way round: back out of the cusp the way the
+        vessel came (a new field, ramps and blend as at any switch)."""
+        self._switch(t, north, east, vel, target, ob, sigma=-self._field.direction)
+        self._stalled_since = None
 
     def _select(self, t, north, east, vel, target, hits, cur_ob, near) -> bool:
         cfg = self.config
@@ -428,7 +467,8 @@ class Planner:
             self._guarded.append((active, True))
 
     # --- switching ------------------------------------------------------------------------
-    def _switch(self, t, north, east, vel, target, ob: Optional[EllipseObstacle], direction=None):
+    def _switch(self, t, north, east, vel, target, ob: Optional[EllipseObstacle], direction=None,
+                sigma: Optional[int] = None):
         cfg = self.config
         prev_field = self._field is not None
         if prev_field:
@@ -441,12 +481,13 @@ class Planner:
             self._field = TargetField(target, t, QuinticRamp.from_final(t, cfg.transition_s, cfg.target_gain))
             self.plan = Plan("target", None, None, t)
         else:
-            if direction is None:
-                direction = (target.north - north, target.east - east)
-            sigma = rotation_sense(ob, north, east, *direction)
-            if self.safe and self._field is not None and isinstance(self._field, LimitCycleField) \
-                    and _near(self._field.obstacle, ob, self.keep_sense_gap_m):
-                sigma = self._field.direction          # follow a cluster's boundary one way round
+            if sigma is None:
+                if direction is None:
+                    direction = (target.north - north, target.east - east)
+                sigma = rotation_sense(ob, north, east, *direction)
+                if self.safe and self._field is not None and isinstance(self._field, LimitCycleField) \
+                        and _near(self._field.obstacle, ob, self.keep_sense_gap_m):
+                    sigma = self._field.direction      # follow a cluster's boundary one way round
             rate = self._cycle_rate(ob, sigma)
             gain = cfg.cycle_gain * rate / cfg.cycle_rate if self.safe else cfg.cycle_gain
             self._field = LimitCycleField(ob, t, QuinticRamp.from_final(t, cfg.transition_s, gain),

@@ -33,6 +33,7 @@ from __future__ import annotations
 import math
 from typing import Iterable
 
+from .halfplanes import nearest_feasible
 from .types import EllipseObstacle
 
 
@@ -84,16 +85,29 @@ class BarrierFilter:
         return self._watched
 
     def apply(self, north: float, east: float, t: float, vn: float, ve: float) -> tuple[float, float]:
-        """F corrected so that no watched obstacle's h falls faster than gamma h (see above),
-        at the vessel and at its look-ahead point."""
-        vn, ve = self._apply(north, east, t, vn, ve)
+        """F corrected least (`halfplanes.nearest_feasible`) so that no watched obstacle's h
+        falls faster than gamma h (see above), at the vessel and at its look-ahead point
+        together. Where no velocity meets them all (the vessel is pinned), the look-ahead
+        constraints are given up first; where even those at the vessel conflict, each is
+        imposed in turn (`_imposed`), the nearest obstacle last."""
+        now = self._constraints(north, east, t)
+        if not now:
+            return vn, ve
+        rows = now
         if self.lookahead_s > 0.0:
-            vn, ve = self._apply(north + self._lead[0], east + self._lead[1], t + self.lookahead_s, vn, ve)
-        return vn, ve
+            rows = now + self._constraints(north + self._lead[0], east + self._lead[1], t + self.lookahead_s)
+        best = nearest_feasible(vn, ve, rows)
+        if best is None and rows is not now:
+            best = nearest_feasible(vn, ve, now)
+        return best if best is not None else _imposed(vn, ve, now)
 
-    def _apply(self, north: float, east: float, t: float, vn: float, ve: float) -> tuple[float, float]:
+    def _constraints(self, north: float, east: float, t: float) -> list[tuple[float, float, float, float]]:
+        """(g_n, g_e, c, h) per watched obstacle at (north, east) and time t: the barrier's
+        constraint g . v >= c with g = grad rho and c = -gamma h + grad rho . (v_o + phi_dot x r),
+        h = rho - 1."""
         gamma = self.rate
         dt = t - self._t
+        rows = []
         for ob in self._watched:
             x1 = north - (ob.north + ob.vn * dt)
             x2 = east - (ob.east + ob.ve * dt)
@@ -106,14 +120,10 @@ class BarrierFilter:
                 continue
             gu, gv = u / (ob.a * rho), v / (ob.b * rho)        # grad rho in the ellipse frame
             gn, ge = c * gu - s * gv, s * gu + c * gv
-            rn = vn - ob.vn + ob.turn_rate * x2                  # velocity relative to the
-            re = ve - ob.ve - ob.turn_rate * x1                  # moving, rotating ellipse
-            deficit = -gamma * (rho - 1.0) - (gn * rn + ge * re)
-            g2 = gn * gn + ge * ge
-            if deficit > 0.0 and g2 > 1e-12:
-                vn += deficit * gn / g2
-                ve += deficit * ge / g2
-        return vn, ve
+            # the motion relative to the moving, rotating ellipse: v - v_o + phi_dot (x2, -x1)
+            need = -gamma * (rho - 1.0) + gn * (ob.vn - ob.turn_rate * x2) + ge * (ob.ve + ob.turn_rate * x1)
+            rows.append((gn, ge, need, rho - 1.0))
+        return rows
 
 
     def speed_limit_along(self, north: float, east: float, t: float, dn: float, de: float) -> float:
@@ -147,6 +157,18 @@ class BarrierFilter:
             need = -gamma * (rho - 1.0) + gn * (ob.vn - ob.turn_rate * x2) + ge * (ob.ve + ob.turn_rate * x1)
             limit = min(limit, max(need / g, -BACK_OFF_FRACTION * self.speed_cap))
         return limit
+
+
+def _imposed(vn: float, ve: float, rows) -> tuple[float, float]:
+    """Each constraint imposed in turn by the least correction along its gradient, the one
+    with the smallest h last: when they conflict, the nearest obstacle wins."""
+    for gn, ge, need, _ in sorted(rows, key=lambda r: -r[3]):
+        deficit = need - (gn * vn + ge * ve)
+        g2 = gn * gn + ge * ge
+        if deficit > 0.0 and g2 > 1e-12:
+            vn += deficit * gn / g2
+            ve += deficit * ge / g2
+    return vn, ve
 
 
 def distance_lower_bound(x1: float, x2: float, c: float, s: float, a: float, b: float) -> float:
