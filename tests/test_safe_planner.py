@@ -4,16 +4,20 @@ Each test builds the situation the rule exists for and checks the outcome that t
 produces; the literal paper mode (`paper_mode: true`) is the contrast where it helps show that
 the situation really needs the rule."""
 
+import dataclasses
 import math
 
 import pytest
 
+from usv_companion.campaign.generate import draw_scene
+from usv_companion.config import load_scenario
 from usv_companion.core.geometry import level
 from usv_companion.core.planner import Planner, PlannerConfig, max_yaw_rate
 from usv_companion.core.prediction import blocking_entry, rotation_sense
 from usv_companion.core.safety import BarrierFilter
 from usv_companion.core.types import EllipseObstacle, TargetState
 from usv_companion.core.vessel import Vessel
+from usv_companion.simulation.offline import simulate
 
 TARGET = TargetState(30.0, 0.0)
 
@@ -239,3 +243,21 @@ def test_the_filter_meets_every_watched_constraint_at_once():
     assert min(gn * one_at_a_time[0] + ge * one_at_a_time[1] - need for gn, ge, need, _ in rows) < -0.05
     vn, ve = f.apply(0.0, 0.0, 0.0, -0.6, -0.4)
     assert min(gn * vn + ge * ve - need for gn, ge, need, _ in rows) >= -1e-9
+
+
+def test_a_limit_cycle_stalled_in_a_cusp_is_reversed(tmp_path):
+    """A campaign scene (seed 1, scene 138, clutter; generated, not stored): on obstacle 5's
+    cycle the vessel runs into the cusp it makes with obstacle 4, where the filter holds it
+    still. Without the rule it stays there to the end of the run; with it the cycle is
+    reversed after `stall_s` and the vessel goes round the other way to the target."""
+    name, _ = draw_scene(1, 138, "clutter", tmp_path, k=23)
+    scenario = load_scenario(tmp_path / name)
+    planner = scenario.pilot.planner
+    never = dataclasses.replace(scenario, pilot=dataclasses.replace(
+        scenario.pilot, planner=dataclasses.replace(planner, stall_s=0.0)))
+    stuck = simulate(never, keep_log=False).metrics
+    assert not stuck["caught"] and not stuck["collided"]
+    freed = simulate(scenario, keep_log=False).metrics
+    assert freed["caught"] and not freed["collided"]
+    plans = [(p["obstacle_id"], p["direction"]) for p in freed["trajectories"]]
+    assert any(a[0] == b[0] is not None and a[1] != b[1] for a, b in zip(plans, plans[1:]))

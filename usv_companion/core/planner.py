@@ -35,7 +35,10 @@ random scenes (docs/planner.md, with the campaign figures):
 7. urgency: an obstacle predicted within the braking distance plus a hull length overrides the
    dwell time (but never to go straight back to the obstacle just left);
 8. the bow speed limit (`bow_speed_limit`): the controller never drives along its bow faster
-   than the safety filter allows, so a boat turning away from an obstacle does not run into it.
+   than the safety filter allows, so a boat turning away from an obstacle does not run into it;
+12. stall reversal (`_stalled`): a limit cycle on which the filter has held the vessel still for
+   `stall_s` is circled the other way round (docs/planner.md numbers the rules; 9-11 are the
+   controller's).
 
 Hysteresis, so that pose noise does not make the plan flicker (docs/paper-notes.md, 4):
 - an obstacle the vessel is inside blocks only if the LOS points further inward;
@@ -154,6 +157,7 @@ class Planner:
         self._blocking: Optional[BlockingIndex] = None
         self._watching: Optional[WatchIndex] = None
         self._stalled_since: Optional[float] = None
+        self._reversed = False           # a stalled cycle was reversed since the last target plan
 
     @property
     def barrier_margin_m(self) -> float:
@@ -259,9 +263,8 @@ class Planner:
         changed = self._select(t, north, east, vel, target, hits, cur_ob, near)
         if changed:
             self._stalled_since = None
-        elif self.safe and self.config.stall_s > 0.0 and self._stalled(t, north, east):
-            self._reverse(t, north, east, vel, target, cur_ob)
-            self._watch(t, north, east, near, cur_ob)
+        elif self.safe and self.config.stall_s > 0.0 and not self._reversed and self._stalled(t, north, east):
+            self._reverse(t, north, east, vel, target, cur_ob)        # the watched set stands
             changed = True
         return changed
 
@@ -269,7 +272,7 @@ class Planner:
         """True once the safety filter has held the vessel on its limit cycle for `stall_s`:
         the field asks for speed (over STALL_FRACTION of the cap, three times over) and the
         filter leaves less than STALL_FRACTION of the cap. That is the cusp deadlock of two
-        touching ellipses the vessel is already between (docs/planner.md, rule 10): the cycle
+        touching ellipses the vessel is already between (docs/planner.md, rule 12): the cycle
         of one leads into the other, where the filter stops it."""
         if self.plan is None or self.plan.kind != "limit_cycle" or not self.barrier.watched:
             self._stalled_since = None
@@ -287,9 +290,12 @@ class Planner:
 
     def _reverse(self, t, north, east, vel, target, ob: EllipseObstacle):
         """Circle the same obstacle the other way round: back out of the cusp the way the
-        vessel came (a new field, ramps and blend as at any switch)."""
+        vessel came (a new field, ramps and blend as at any switch). Once only until the way
+        to the target is clear again: a vessel that stalls both ways round is in a trap, and
+        going back and forth between its two cusps would only wear it out (it holds still)."""
         self._switch(t, north, east, vel, target, ob, sigma=-self._field.direction)
         self._stalled_since = None
+        self._reversed = True
 
     def _select(self, t, north, east, vel, target, hits, cur_ob, near) -> bool:
         cfg = self.config
@@ -480,6 +486,7 @@ class Planner:
         if ob is None:
             self._field = TargetField(target, t, QuinticRamp.from_final(t, cfg.transition_s, cfg.target_gain))
             self.plan = Plan("target", None, None, t)
+            self._reversed = False
         else:
             if sigma is None:
                 if direction is None:

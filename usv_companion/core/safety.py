@@ -6,16 +6,19 @@ and any field can be pushed into one by tracking error or a moving obstacle. For
 E (the real ellipse inflated by the hull margin plus `margin_m`) let rho be the normalised radius
 of the vessel's position in E's frame (rho = 1 on the boundary) and h = rho - 1, about the
 distance to the boundary over the semi-axis it is measured along. The desired velocity F is
-corrected minimally, along grad rho, so that
+corrected least, so that for every watched obstacle
 
     dh/dt = grad rho . (F - v_o - phi_dot x r) >= -gamma h,
 
-the motion relative to the moving, rotating ellipse. Near the boundary that caps the approach
-speed at gamma times the distance, so the vessel closes on an obstacle no faster than it can
-stop: gamma is at most the vessel's braking deceleration over its speed cap (a_brake / V,
-`braking_rate`), and at most its top yaw rate over pi/2 (the planner), so that a vessel running
-straight at the boundary has time for the quarter turn onto it, whose sway would otherwise carry
-it in. From inside (h < 0) the same constraint drives the vessel out at gamma |h|.
+the motion relative to the moving, rotating ellipse. Each is one linear constraint on F, and
+they are met together: F is replaced by the nearest velocity that meets them all
+(`halfplanes.nearest_feasible`); corrected for one obstacle after another, the last correction
+undoes the others (a vessel between two obstacles is pushed into one). Near the boundary that
+caps the approach speed at gamma times the distance, so the vessel closes on an obstacle no
+faster than it can stop: gamma is at most the vessel's braking deceleration over its speed cap
+(a_brake / V, `braking_rate`), and at most its top yaw rate over pi/2 (the planner), so that a
+vessel running straight at the boundary has time for the quarter turn onto it, whose sway would
+otherwise carry it in. From inside (h < 0) the same constraint drives the vessel out at gamma |h|.
 
 The desired velocity is tracked with a lag (the vessel cannot shed its speed at once), so the
 same constraint is also enforced at a look-ahead point p + v tau against the obstacles as they
