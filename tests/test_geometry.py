@@ -105,3 +105,65 @@ def test_touching_groups_chain_through_overlaps_and_keep_a_near_miss_apart():
     touching_groups(obs, 0.0, cache)
     assert cache and all(isinstance(k[0], EllipseObstacle) for k in cache)
     assert touching_groups(obs, 0.0, {k: False for k in cache}) == [[0], [1], [2], [3]]   # cache answers
+
+
+# --- touching groups against brute force ------------------------------------------------------
+def _brute_force_groups(obs, margin):
+    """touching_groups the slow way: every pair, in the sweep's orientation (later, earlier in
+    the order by north - a), whose bounding circles (radius a + margin) meet and that overlap."""
+    from usv_companion.core.components import DisjointSets
+    from usv_companion.core.enclosing import overlaps
+    order = sorted(range(len(obs)), key=lambda i: obs[i].north - obs[i].a)
+    sets = DisjointSets(len(obs))
+    for x, i in enumerate(order):
+        for j in order[:x]:
+            oi, oj = obs[i], obs[j]
+            r = (oi.a + margin) + (oj.a + margin)
+            dn, de = oi.north - oj.north, oi.east - oj.east
+            if dn * dn + de * de <= r * r and overlaps(oi, oj, margin):
+                sets.union(i, j)
+    return sets.groups()
+
+
+def _at_threshold(rng, ob, k, margin):
+    """A random ellipse beside `ob`, at (or a relative hair either side of) the distance where
+    `overlaps` turns false: found by bisection along a random direction."""
+    from usv_companion.core.enclosing import overlaps
+    a = rng.uniform(0.3, 3.0)
+    b, phi, th = a * rng.uniform(0.1, 1.0), rng.uniform(-math.pi, math.pi), rng.uniform(-math.pi, math.pi)
+
+    def at(t):
+        return EllipseObstacle(k, ob.north + t * math.cos(th), ob.east + t * math.sin(th), a, b, phi)
+    lo, hi = 0.0, ob.a + a + 2.0 * margin + 1.0
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if overlaps(at(mid), ob, margin) else (lo, mid)
+    offset = rng.choice([0.0, 1e-12, 1e-9, 1e-7, 1e-6, 1e-5, 1e-3]) * rng.choice([-1.0, 1.0])
+    return at(rng.choice([lo, hi]) * (1.0 + offset))
+
+
+def test_touching_groups_with_its_caches_are_the_brute_force_groups_on_moving_scenes():
+    """Exactly the brute-force groups, call after call with the same pair cache and clearances
+    while the ellipses move (some drift through tangency; steps from 1e-7 m to 0.1 m)."""
+    from usv_companion.core.enclosing import touching_groups
+    rng = np.random.default_rng(13)
+    for _ in range(300):
+        margin = float(rng.choice([0.0, 0.25]))
+        obs: list = []
+        for k in range(int(rng.integers(2, 10))):
+            if obs and rng.random() < 0.5:
+                obs.append(_at_threshold(rng, obs[int(rng.integers(len(obs)))], k, margin))
+            else:
+                a = rng.uniform(0.3, 3.0)
+                obs.append(EllipseObstacle(k, *rng.uniform(-6.0, 6.0, 2), a, a * rng.uniform(0.1, 1.0),
+                                           rng.uniform(-math.pi, math.pi)))
+        step = 10.0 ** rng.uniform(-7, -1)
+        moves = [(*(step * rng.standard_normal(2)), 0.1 * step * rng.standard_normal(),
+                  step * rng.standard_normal() * rng.integers(0, 2)) for _ in obs]
+        pairs: dict = {}
+        clearances: dict = {}
+        for _ in range(8):
+            assert touching_groups(obs, margin, pairs, clearances) == _brute_force_groups(obs, margin)
+            obs = [o._replace(north=o.north + dn, east=o.east + de, orientation=o.orientation + dphi,
+                              a=o.a + abs(da), b=o.b + abs(da))
+                   for o, (dn, de, dphi, da) in zip(obs, moves)]

@@ -262,6 +262,26 @@ def test_merge_happens_after_extrapolation():
     assert encloses(merged, E(1, 3.2, 0.0, 1.0, 1.0)) and encloses(merged, E(2, 5.0, 0.0, 1.0, 1.0))
 
 
+def test_active_with_its_memory_is_a_fresh_computation_while_tracks_move():
+    """The pair cache, clearances and enclosures `active` keeps are speed only: each step gives
+    what touching_groups and enclose_ellipses without memory give on the extrapolated tracks."""
+    from usv_companion.core.enclosing import touching_groups
+    tr = ObstacleTracks(merge_margin_m=0.2)
+    moored = [E(i, 0.0, 1.96 * i, 3.0, 1.0, 0.1) for i in range(1, 4)]      # a row, touching
+    under_way = [E(7, -6.0, 2.0, 2.0, 0.8, 1.2, vn=1.5), E(8, 9.0, -3.0, 1.5, 0.6, -0.4, vn=-1.0, ve=0.6, w=0.3)]
+    for ob in moored + under_way:
+        tr.update("dialect", ob.id, ob, 0.0, True)
+    merged_sizes = set()
+    for step in range(40):                                      # 8 s at 5 Hz: both pass the row
+        t = 0.2 * step
+        obs = tr.extrapolated(t)
+        expected = sorted((obs[g[0]] if len(g) == 1 else enclose_ellipses([obs[i] for i in g])
+                           for g in touching_groups(obs, 0.2)), key=lambda ob: ob.id)
+        assert tr.active(t) == expected
+        merged_sizes.update(len(g) for g in touching_groups(obs, 0.2))
+    assert merged_sizes >= {1, 3, 4}                            # the vessels did join the row
+
+
 def test_enclose_ellipses_random_groups():
     rng = np.random.default_rng(9)
     for _ in range(10):

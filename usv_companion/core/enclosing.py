@@ -9,7 +9,7 @@ obstacle tracks and the camera tracker use the same minimum-volume enclosing ell
 from __future__ import annotations
 
 import math
-from typing import Optional
+from typing import NamedTuple, Optional
 
 import numpy as np
 
@@ -149,9 +149,17 @@ def overlaps(e1: EllipseObstacle, e2: EllipseObstacle, margin: float = 0.0) -> b
 
     An affine map takes `e2` to the unit disk and `e1` to another ellipse; they meet iff that
     ellipse comes within distance 1 of the origin (or contains it), which the exact
-    point-to-ellipse distance of `core.geometry.signed_distance` decides.
+    point-to-ellipse distance of `core.geometry.signed_distance` decides (`_frame_distance`).
     """
-    e1, e2 = e1.inflated(margin), e2.inflated(margin)
+    return _frame_distance(e1.inflated(margin), e2.inflated(margin)) <= _TOUCH
+
+
+#: `overlaps`' threshold on `_frame_distance` (1 is tangency; the rest absorbs rounding)
+_TOUCH = 1.0 + 1e-9
+
+
+def _frame_distance(e1: EllipseObstacle, e2: EllipseObstacle) -> float:
+    """Signed distance from the origin to `e1` mapped into `e2`'s unit-disk frame (<= 1: meet)."""
     # e1 in e2's unit frame, {c + M w}, M = diag(1/a2, 1/b2) R(phi1 - phi2) diag(a1, b1); the
     # image ellipse from M's singular values and left singular vector (2 x 2 closed form:
     # scalar arithmetic costs a small fraction of numpy's inv and svd on such small matrices)
@@ -166,7 +174,7 @@ def overlaps(e1: EllipseObstacle, e2: EllipseObstacle, margin: float = 0.0) -> b
     big, small = math.hypot(E, H), math.hypot(F, G)
     theta = 0.5 * (math.atan2(H, E) + math.atan2(G, F))
     image = EllipseObstacle(0, cu, cv, big + small, max(abs(big - small), 1e-12), theta)
-    return signed_distance(image, 0.0, 0.0) <= 1.0 + 1e-9
+    return signed_distance(image, 0.0, 0.0)
 
 
 def _reach(ob: EllipseObstacle, ref: EllipseObstacle, samples: int = 360) -> float:
@@ -208,7 +216,8 @@ def enclose_ellipses(members: list[EllipseObstacle], samples: int = 48, tol: flo
 
 
 def touching_groups(obs: list[EllipseObstacle], margin: float = 0.0,
-                    pair_cache: Optional[dict] = None) -> list[list[int]]:
+                    pair_cache: Optional[dict] = None,
+                    clearances: Optional[dict] = None) -> list[list[int]]:
     """Indices of `obs` grouped into connected components of the `overlaps` relation.
 
     Sweep and prune: sorted by north, a pair is tested exactly only when the bounding circles
@@ -216,11 +225,14 @@ def touching_groups(obs: list[EllipseObstacle], margin: float = 0.0,
     test runs only for near pairs. `pair_cache`, if given, maps (ellipse, ellipse) to the
     outcome of the exact test: pairs found in it are not tested again, and it is refilled with
     the pairs tested in this call (a caller that passes the same dict every step retests only
-    the pairs that moved)."""
+    the pairs that moved). `clearances`, if given, carries outcomes across calls for pairs that
+    move (`_carried`, asked when `pair_cache` has no answer): keyed by the pair's ids, refilled
+    with the clearances used or found in this call."""
     n = len(obs)
     sets = DisjointSets(n)
     previous = pair_cache if pair_cache is not None else {}
     tested: dict = {}
+    kept: dict = {}
     order = sorted(range(n), key=lambda i: obs[i].north - obs[i].a)
     reach = [ob.a + margin for ob in obs]
     active: list[int] = []
@@ -235,8 +247,10 @@ def touching_groups(obs: list[EllipseObstacle], margin: float = 0.0,
             if dn * dn + de * de <= r * r and sets.find(i) != sets.find(j):
                 key = (oi, oj)
                 hit = previous.get(key)
+                if hit is None and clearances is not None:
+                    hit = _carried(oi, oj, margin, clearances, kept)
                 if hit is None:
-                    hit = overlaps(oi, oj, margin)
+                    hit = overlaps(oi, oj, margin) if clearances is None else _tested(oi, oj, margin, kept)
                 tested[key] = hit
                 if hit:
                     sets.union(i, j)
@@ -244,4 +258,83 @@ def touching_groups(obs: list[EllipseObstacle], margin: float = 0.0,
     if pair_cache is not None:
         pair_cache.clear()
         pair_cache.update(tested)
+    if clearances is not None:
+        clearances.clear()
+        clearances.update(kept)
     return sets.groups()
+
+
+# --- outcomes carried across calls -----------------------------------------------------------
+#: Relative allowance of a carried outcome: some 1000 times the 1e-9 tolerance of `overlaps`
+#: and the rounding of `_frame_distance` (its distance root is exact to ~1e-9 of the image's
+#: semi-minor axis, at most amax / amin of the pair, in frame units).
+_ALLOW = 1e-6
+
+
+class _Clearance(NamedTuple):
+    """An exact test's outcome for the pair (first, second) and how far it holds (m)."""
+
+    first: EllipseObstacle
+    second: EllipseObstacle
+    margin: float
+    hit: bool
+    clearance: float
+
+
+def _carried(oi: EllipseObstacle, oj: EllipseObstacle, margin: float, carried: dict,
+             kept: dict) -> Optional[bool]:
+    """`overlaps(oi, oj, margin)` from the pair's clearance in `carried` if it holds, else None.
+
+    An exact test at frame distance D (`_frame_distance` in e2's frame, semi-axes of the grown
+    pair between amin and amax) leaves a clearance (`_tested`). Apart (D > 1): the Euclidean
+    gap is at least (D - 1) amin. Meeting: a point of e1 lies at frame radius max(D, 0) in e2,
+    so the ball of radius (1 - max(D, 0)) amin about it lies in e2. Both less the rounding
+    allowance `_ALLOW` (1 + |D| + amax / amin) amin. An ellipse moves by at most `_moved_by`
+    (Hausdorff); while the two moves since the test sum to less than the clearance, less the
+    allowance `_ALLOW` amax (1 + amax / amin) of the pair as it is now, the gap stays open (or
+    the ball shrunk by the moves still holds a point of e1) by more than the exact test could
+    misjudge, so it would give the same outcome. Any pairing of old and new ellipses will do,
+    so the pair is keyed and ordered by id.
+    """
+    now = (oi, oj) if oi.id <= oj.id else (oj, oi)
+    key = (now[0].id, now[1].id)
+    c = carried.get(key)
+    if c is None or c.margin != margin:
+        return None
+    amax, amin = _axis_range(oi, oj, margin)
+    if not amin > 0.0:
+        return None
+    moved = _moved_by(c.first, now[0], margin) + _moved_by(c.second, now[1], margin)
+    if not moved < c.clearance - _ALLOW * amax * (1.0 + amax / amin):
+        return None
+    kept[key] = c
+    return c.hit
+
+
+def _tested(oi: EllipseObstacle, oj: EllipseObstacle, margin: float, kept: dict) -> bool:
+    """`overlaps(oi, oj, margin)`, its clearance (`_carried`) noted in `kept`."""
+    dist = _frame_distance(oi.inflated(margin), oj.inflated(margin))
+    hit = dist <= _TOUCH
+    amax, amin = _axis_range(oi, oj, margin)
+    if amin > 0.0:
+        clearance = (abs(1.0 - max(dist, 0.0)) - _ALLOW * (1.0 + abs(dist) + amax / amin)) * amin
+        if clearance > 0.0:
+            now = (oi, oj) if oi.id <= oj.id else (oj, oi)
+            kept[(now[0].id, now[1].id)] = _Clearance(now[0], now[1], margin, hit, clearance)
+    return hit
+
+
+def _axis_range(e1: EllipseObstacle, e2: EllipseObstacle, margin: float) -> tuple[float, float]:
+    """Largest and smallest semi-axis of the two ellipses grown by `margin`."""
+    return (max(e1.a, e1.b, e2.a, e2.b) + margin, min(e1.a, e1.b, e2.a, e2.b) + margin)
+
+
+def _moved_by(old: EllipseObstacle, new: EllipseObstacle, margin: float) -> float:
+    """Bound on the Hausdorff distance between `old` and `new`, each grown by `margin`.
+
+    c + R(phi) S w moves to c' + R(phi') S' w by at most |c' - c| + |phi' - phi| |S w|
+    + |(S' - S) w|, with |S w| <= max(a, b) + margin and |(S' - S) w| <= max(|a' - a|, |b' - b|).
+    """
+    return (math.hypot(new.north - old.north, new.east - old.east)
+            + abs(new.orientation - old.orientation) * (max(old.a, old.b) + margin)
+            + max(abs(new.a - old.a), abs(new.b - old.b)))

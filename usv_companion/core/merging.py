@@ -56,11 +56,12 @@ class Merger:
         self._cache: dict[tuple[int, ...], _Cached] = {}
         self.enclosures_computed = 0
         # speed only (the answers are those of a full computation): the groups of the last
-        # inflated list with touching_groups' pair cache, each split group's touching pairs,
-        # and the last answer with the vessel-inside tests it depended on (`_replay`)
+        # inflated list with touching_groups' pair cache and clearances, each split group's
+        # touching pairs, and the last answer with the vessel-inside tests it depended on (`_Trace`)
         self._groups_of: list[EllipseObstacle] | None = None
         self._groups: list[list[int]] = []
         self._pairs: dict = {}
+        self._clearances: dict = {}
         self._touching: dict = {}
         self._touching_used: dict = {}
         self._trace: list | None = None
@@ -77,7 +78,7 @@ class Merger:
                 and (last[0] is inflated or last[0] == inflated) and last[3].holds(north, east):
             return last[4]
         if self._groups_of is None or not (self._groups_of is inflated or self._groups_of == inflated):
-            self._groups = touching_groups(inflated, 0.5 * self.gap_m, self._pairs)
+            self._groups = touching_groups(inflated, 0.5 * self.gap_m, self._pairs, self._clearances)
             self._groups_of = inflated
         computed, self._trace = self.enclosures_computed, []
         self._touching_used = {}

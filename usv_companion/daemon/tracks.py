@@ -127,8 +127,10 @@ class ObstacleTracks:
         self.counters = {"created": 0, "updated": 0, "expired": 0, "removed": 0, "merged": 0,
                          "stale": 0, "id_conflicts": 0, "held": 0, "jumps": 0}
         # `active`'s memory of the last call: pair tests, groups and enclosures are reused
-        # while the ellipses involved are exactly equal (static or unchanged tracks)
+        # while the ellipses involved are exactly equal (static or unchanged tracks), pair
+        # outcomes while the pair moved less than its clearance (`touching_groups`)
         self._pairs: dict = {}
+        self._clearances: dict = {}
         self._last_obs: Optional[list[EllipseObstacle]] = None
         self._last_groups: list[list[int]] = []
         self._enclosures: dict = {}
@@ -231,7 +233,7 @@ class ObstacleTracks:
         """
         obs = self.extrapolated(t)
         if obs != self._last_obs:                   # the same tracks at the same place: same groups
-            self._last_groups = touching_groups(obs, self.merge_margin_m, self._pairs)
+            self._last_groups = touching_groups(obs, self.merge_margin_m, self._pairs, self._clearances)
             self._last_obs = obs
         out = []
         enclosures = {}
