@@ -47,6 +47,52 @@ def test_enclosing_ellipse_recovers_an_ellipse_and_always_encloses():
         enclosing_ellipse(np.array([[0.0, float("nan")]]))
 
 
+def _plain_khachiyan(q, tol, max_iter):
+    """enclosing._khachiyan as first written (numpy scalars, a fresh array per operation)."""
+    from usv_companion.core.enclosing import _initial_weights
+    n, dim = q.shape
+    lifted = np.hstack([q, np.ones((n, 1))])
+    u = _initial_weights(q)
+    m = dim + 1.0
+    for _ in range(max_iter):
+        v = (lifted * u[:, None]).T @ lifted
+        g = np.einsum("ij,jk,ik->i", lifted, np.linalg.inv(v), lifted)
+        j = int(np.argmax(g))
+        held = np.flatnonzero(u > 0.0)
+        k = int(held[np.argmin(g[held])])
+        up, down = g[j] / m - 1.0, 1.0 - g[k] / m
+        if max(up, down) <= tol:
+            break
+        if up >= down:
+            step = (g[j] - m) / (m * (g[j] - 1.0))
+            u *= 1.0 - step
+            u[j] += step
+        else:
+            cap = u[k] / (1.0 - u[k]) if u[k] < 1.0 else math.inf
+            step = (m - g[k]) / (m * (g[k] - 1.0)) if g[k] > 1.0 else math.inf
+            step = min(step, cap)
+            u *= 1.0 + step
+            u[k] -= step
+            u[k] = max(u[k], 0.0)
+    c = u @ q
+    cov = (q * u[:, None]).T @ q - np.outer(c, c)
+    return c, np.linalg.inv(cov) / dim
+
+
+def test_khachiyan_iterates_bit_for_bit_as_first_written():
+    from usv_companion.core.enclosing import _khachiyan
+    rng = np.random.default_rng(5)
+    for _ in range(30):
+        members = [E(i, *rng.uniform(-4, 4, 2), a=rng.uniform(0.3, 3), b=rng.uniform(0.1, 1),
+                     phi=rng.uniform(-3, 3)) for i in range(int(rng.integers(2, 6)))]
+        q = np.vstack([boundary_points(ob, 24) for ob in members])
+        q = (q - q.mean(axis=0)) / np.max(np.abs(q - q.mean(axis=0)))
+        for tol in (1e-2, 1e-3):
+            c, shape = _khachiyan(q, tol, 5000)
+            c0, shape0 = _plain_khachiyan(q, tol, 5000)
+            assert np.array_equal(c, c0) and np.array_equal(shape, shape0)
+
+
 # --- ids -------------------------------------------------------------------------------------
 def test_keyed_ids_are_stable():
     tr = ObstacleTracks()

@@ -66,27 +66,34 @@ def _segment(mean: np.ndarray, q: np.ndarray, direction: np.ndarray,
 
 
 def _khachiyan(q: np.ndarray, tol: float, max_iter: int) -> tuple[np.ndarray, np.ndarray]:
-    """Centre c and shape matrix E, (x - c)^T E (x - c) <= 1 + O(tol), of the MVEE of q (n x 2)."""
+    """Centre c and shape matrix E, (x - c)^T E (x - c) <= 1 + O(tol), of the MVEE of q (n x 2).
+
+    Each iteration is a handful of small numpy calls, so their overhead is the cost: the
+    weighted points go to one buffer, the scalars are Python floats (the same arithmetic)."""
     n, dim = q.shape
     lifted = np.hstack([q, np.ones((n, 1))])               # points lifted to (x, 1)
+    weighted = np.empty_like(lifted)
     u = _initial_weights(q)
+    column = u[:, None]
     m = dim + 1.0
     for _ in range(max_iter):
-        v = (lifted * u[:, None]).T @ lifted
+        np.multiply(lifted, column, out=weighted)
+        v = weighted.T @ lifted
         g = np.einsum("ij,jk,ik->i", lifted, np.linalg.inv(v), lifted)
-        j = int(np.argmax(g))
-        held = np.flatnonzero(u > 0.0)
-        k = int(held[np.argmin(g[held])])
-        up, down = g[j] / m - 1.0, 1.0 - g[k] / m
+        j = int(g.argmax())
+        held = (u > 0.0).nonzero()[0]
+        k = int(held[g[held].argmin()])
+        gj, gk, uk = float(g[j]), float(g[k]), float(u[k])
+        up, down = gj / m - 1.0, 1.0 - gk / m
         if max(up, down) <= tol:
             break
         if up >= down:                                     # Khachiyan step toward point j
-            step = (g[j] - m) / (m * (g[j] - 1.0))
+            step = (gj - m) / (m * (gj - 1.0))
             u *= 1.0 - step
             u[j] += step
         else:                                              # away step: shed weight from k
-            cap = u[k] / (1.0 - u[k]) if u[k] < 1.0 else math.inf
-            step = (m - g[k]) / (m * (g[k] - 1.0)) if g[k] > 1.0 else math.inf
+            cap = uk / (1.0 - uk) if uk < 1.0 else math.inf
+            step = (m - gk) / (m * (gk - 1.0)) if gk > 1.0 else math.inf
             step = min(step, cap)
             u *= 1.0 + step
             u[k] -= step
