@@ -1,7 +1,10 @@
 #!/usr/bin/env python3
 """Benchmark of the daemon's obstacle tracks with `merge_touching` (the real-boat mission's
 default): the time of `ObstacleTracks.active(t)` per 50 Hz control step at 10, 50 and 200
-tracks. Prints figures; asserts nothing.
+tracks, and of the `touching_groups` call in it alone (timed on the same extrapolated tracks,
+with its own pair cache and clearances, on the steps where `active` calls it: the tracks
+moved); the rest is mostly the enclosing ellipses of groups with a moving member, computed
+anew each step. Prints figures; asserts nothing.
 
 The scene is a harbour: 70 % of the tracks are moored boats in rows of 2-4 touching hulls
 (static, re-reported every 0.5 s as a chart or range sensor would), 30 % vessels under way at
@@ -25,6 +28,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from usv_companion.core.enclosing import touching_groups  # noqa: E402
 from usv_companion.core.types import EllipseObstacle  # noqa: E402
 from usv_companion.daemon.tracks import ObstacleTracks  # noqa: E402
 
@@ -56,12 +60,17 @@ def harbour(n: int, seed: int = 0, moving_fraction: float = 0.3):
     return static, moving
 
 
-def bench(n: int, seconds: float, margin: float = 0.2, moving_fraction: float = 0.3) -> tuple[float, float, float]:
-    """(median, p99, mean) ms of one control step's `active(t)` with n tracks."""
+def bench(n: int, seconds: float, margin: float = 0.2,
+          moving_fraction: float = 0.3) -> tuple[float, float, float, float, int]:
+    """(median, p99, mean) ms of one control step's `active(t)` with n tracks, and the median
+    ms of its `touching_groups` alone with the number of steps that call it."""
     static, moving = harbour(n, moving_fraction=moving_fraction)
     tracks = ObstacleTracks(expire_after_s=3.0, merge_margin_m=margin)
+    pairs: dict = {}
+    clearances: dict = {}
     dt = 0.02
-    samples = []
+    samples, grouping = [], []
+    last = None
     for step in range(int(round(seconds / dt))):
         t = step * dt
         if step % 25 == 0:
@@ -73,8 +82,15 @@ def bench(n: int, seconds: float, margin: float = 0.2, moving_fraction: float = 
         t0 = time.perf_counter()
         tracks.active(t)
         samples.append((time.perf_counter() - t0) * 1e3)
+        obs = tracks.extrapolated(t)
+        if obs != last:
+            t0 = time.perf_counter()
+            touching_groups(obs, margin, pairs, clearances)
+            grouping.append((time.perf_counter() - t0) * 1e3)
+            last = obs
     samples.sort()
-    return statistics.median(samples), samples[int(0.99 * (len(samples) - 1))], statistics.fmean(samples)
+    return (statistics.median(samples), samples[int(0.99 * (len(samples) - 1))], statistics.fmean(samples),
+            statistics.median(grouping), len(grouping))
 
 
 def main(argv=None) -> int:
@@ -87,9 +103,13 @@ def main(argv=None) -> int:
     for label, key, frac in (("harbour, 30 % under way", "merge", 0.3), ("all static (moored rows, clusters)", "merge_static", 0.0)):
         print(f"obstacle tracks with merge_touching, active(t) per 50 Hz step: {label}")
         for n in args.tracks:
-            med, p99, mean = bench(n, args.seconds if n < 200 else max(args.seconds / 2, 1.0), moving_fraction=frac)
-            print(f"  {n:4d} tracks: median {med:8.3f} ms   p99 {p99:8.3f} ms   mean {mean:8.3f} ms")
+            med, p99, mean, groups, calls = bench(n, args.seconds if n < 200 else max(args.seconds / 2, 1.0),
+                                                  moving_fraction=frac)
+            print(f"  {n:4d} tracks: median {med:8.3f} ms   p99 {p99:8.3f} ms   mean {mean:8.3f} ms"
+                  f"   (touching_groups alone: median {groups:6.3f} ms on {calls} steps)")
             out[f"{key}_{n}_ms"] = mean
+            out[f"{key}_{n}_median_ms"] = med
+            out[f"{key}_{n}_groups_median_ms"] = groups
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1))
     return 0
