@@ -308,24 +308,45 @@ def test_merge_happens_after_extrapolation():
     assert encloses(merged, E(1, 3.2, 0.0, 1.0, 1.0)) and encloses(merged, E(2, 5.0, 0.0, 1.0, 1.0))
 
 
-def test_active_with_its_memory_is_a_fresh_computation_while_tracks_move():
-    """The pair cache, clearances and enclosures `active` keeps are speed only: each step gives
-    what touching_groups and enclose_ellipses without memory give on the extrapolated tracks."""
+def test_active_with_its_memory_while_tracks_move_holds_the_fresh_groups():
+    """The memory `active` keeps: pair tests and groups are speed only (each step's groups are
+    what touching_groups without memory gives on the extrapolated tracks); each merged group's
+    enclosure is carried along while the group moves nearly rigidly, so it holds every member
+    (sampled boundaries, level <= 0) and is at most about twice merge_tolerance_m larger per
+    semi-axis than a fresh enclosure (the tolerance, plus the fresh one's own change)."""
     from usv_companion.core.enclosing import touching_groups
-    tr = ObstacleTracks(merge_margin_m=0.2)
+    tol = 0.2
+    tr = ObstacleTracks(merge_margin_m=0.2, merge_tolerance_m=tol)
     moored = [E(i, 0.0, 1.96 * i, 3.0, 1.0, 0.1) for i in range(1, 4)]      # a row, touching
-    under_way = [E(7, -6.0, 2.0, 2.0, 0.8, 1.2, vn=1.5), E(8, 9.0, -3.0, 1.5, 0.6, -0.4, vn=-1.0, ve=0.6, w=0.3)]
+    under_way = [E(7, -6.0, 2.0, 2.0, 0.8, 1.2, vn=1.5), E(8, 9.0, -3.0, 1.5, 0.6, -0.4, vn=-1.0, ve=0.6, w=0.3),
+                 E(11, -20.0, -20.0, 2.0, 0.7, 0.5, vn=0.4, ve=0.3, w=0.4),  # a convoy, one turning
+                 E(12, -18.7, -20.0, 1.0, 0.5, -0.3, vn=0.4, ve=0.3)]
     for ob in moored + under_way:
         tr.update("dialect", ob.id, ob, 0.0, True)
-    merged_sizes = set()
-    for step in range(40):                                      # 8 s at 5 Hz: both pass the row
-        t = 0.2 * step
+    merged_sizes, emitted, slack = set(), 0, 0.0
+    for step in range(120):                                     # 8.4 s at 1/0.07 Hz: both pass the row
+        t = 0.07 * step
         obs = tr.extrapolated(t)
-        expected = sorted((obs[g[0]] if len(g) == 1 else enclose_ellipses([obs[i] for i in g])
-                           for g in touching_groups(obs, 0.2)), key=lambda ob: ob.id)
-        assert tr.active(t) == expected
-        merged_sizes.update(len(g) for g in touching_groups(obs, 0.2))
-    assert merged_sizes >= {1, 3, 4}                            # the vessels did join the row
+        groups = touching_groups(obs, 0.2)
+        out = {ob.id: ob for ob in tr.active(t)}
+        assert sorted(out) == sorted(obs[g[0]].id for g in groups)            # one per fresh group
+        for g in groups:
+            members = [obs[i] for i in g]
+            got = out[members[0].id]
+            if len(g) == 1:
+                assert got == members[0]
+                continue
+            emitted += 1
+            for ob in members:                                  # the enclosure holds every member
+                assert float(levels(got, boundary_points(ob, 720)).max()) <= 1e-9
+            fresh = enclose_ellipses(members)
+            assert (got.vn, got.ve, got.turn_rate) == pytest.approx((fresh.vn, fresh.ve, 0.0))
+            slack = max(slack, got.a - fresh.a, got.b - fresh.b)
+            assert got.a <= fresh.a + 2 * tol + 1e-3 * fresh.a and got.b <= fresh.b + 2 * tol + 1e-3 * fresh.a
+        merged_sizes.update(len(g) for g in groups)
+    assert merged_sizes >= {1, 2, 3, 4}                         # the vessels did join the row
+    assert tr._enclosures.computed < emitted / 2                # most enclosures were carried
+    assert slack > 0.5 * tol                                    # ... and grew on the way
 
 
 def test_enclose_ellipses_random_groups():

@@ -15,16 +15,18 @@ filter keeps the vessel off each). A vessel that starts inside a ring of touchin
 thus still sees the pairs around it closed.
 
 Enclosing ellipses are costly (`enclosing.enclose_ellipses`, a few ms), so each group's is
-cached and reused while the group moves nearly rigidly: translated by the members' mean
-displacement and grown by the largest member deviation from that translation (centre offset,
-plus a * |rotation| and any growth of the axes), which keeps the enclosure guaranteed. A group
-whose deviation exceeds `tolerance_m` is enclosed anew.
+cached and reused while the group moves nearly rigidly (`EnclosureCache`, which the daemon's
+obstacle tracks use too): translated by the members' mean displacement and grown by the
+largest member deviation from that translation (centre offset, plus a * |rotation| and any
+growth of the axes), which keeps the enclosure guaranteed. A group whose deviation exceeds
+`tolerance_m` is enclosed anew.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Container, Hashable
 
 import numpy as np
 
@@ -48,13 +50,48 @@ class _Cached:
     enclosure: EllipseObstacle
 
 
+class EnclosureCache:
+    """Enclosing ellipses of groups of ellipses, by a caller's key, carried along while a
+    group moves nearly rigidly.
+
+    `enclosure(key, members)` holds every member entirely (`enclose_ellipses`' guarantee; the
+    carrying keeps it: the cached enclosure is translated by the members' mean displacement
+    since it was computed and each semi-axis grown by the largest member deviation from that
+    translation, `_moved`). It may thus be up to `tolerance_m` larger, per semi-axis, than the
+    enclosure it was carried from; past that deviation the group is enclosed anew
+    (`enclose_ellipses(members, samples, tol)`, counted in `computed`). The velocity is the
+    members' mean, the turn rate zero, the id the cached enclosure's.
+    """
+
+    def __init__(self, tolerance_m: float = 0.02, samples: int = 48, tol: float = 1e-3):
+        self.tolerance_m = tolerance_m
+        self.samples, self.tol = samples, tol
+        self._cache: dict[Hashable, _Cached] = {}
+        self.computed = 0
+
+    def enclosure(self, key: Hashable, members: tuple[EllipseObstacle, ...]) -> EllipseObstacle:
+        """An ellipse holding every one of `members` (the same members, in the same order,
+        as the last call with this key, or the key is enclosed anew when they moved too far)."""
+        c = self._cache.get(key)
+        if c is not None and len(c.members) == len(members):
+            grown, grow = _moved(c, members)
+            if grow <= self.tolerance_m:
+                return grown
+        enc = enclose_ellipses(list(members), self.samples, self.tol)
+        self._cache[key] = _Cached(members, enc)
+        self.computed += 1
+        return enc
+
+    def keep(self, live: Container) -> None:
+        """Forget every key not in `live`."""
+        for key in [k for k in self._cache if k not in live]:
+            del self._cache[key]
+
+
 class Merger:
     def __init__(self, gap_m: float = 0.0, tolerance_m: float = 0.02, samples: int = 24, tol: float = 1e-2):
         self.gap_m = gap_m
-        self.tolerance_m = tolerance_m
-        self.samples, self.tol = samples, tol
-        self._cache: dict[tuple[int, ...], _Cached] = {}
-        self.enclosures_computed = 0
+        self._enclosures = EnclosureCache(tolerance_m, samples, tol)
         # speed only (the answers are those of a full computation): the groups of the last
         # inflated list with touching_groups' pair cache and clearances, each split group's
         # touching pairs, and the last answer with the vessel-inside tests it depended on (`_Trace`)
@@ -117,8 +154,7 @@ class Merger:
                     out.extend(PlanningEllipse(o, (o.id,)) for o in part)
                 else:
                     out.append(PlanningEllipse(penc, pkey))
-        for key in [k for k in self._cache if k not in live]:
-            del self._cache[key]
+        self._enclosures.keep(live)
         return out
 
     def _split(self, members: tuple[EllipseObstacle, ...], north: float, east: float,
@@ -148,16 +184,12 @@ class Merger:
         self._trace.append((enc, inside))
         return inside or (_inside(enc, tn, te) and not any(_inside(o, tn, te) for o in members))
 
+    @property
+    def enclosures_computed(self) -> int:
+        return self._enclosures.computed
+
     def _enclosure(self, key: tuple[int, ...], members: tuple[EllipseObstacle, ...]) -> EllipseObstacle:
-        c = self._cache.get(key)
-        if c is not None:
-            grown = _moved(c, members)
-            if grown is not None and grown[1] <= self.tolerance_m:
-                return grown[0]
-        enc = enclose_ellipses(list(members), self.samples, self.tol)
-        self._cache[key] = _Cached(members, enc)
-        self.enclosures_computed += 1
-        return enc
+        return self._enclosures.enclosure(key, members)
 
 
 class _Trace:
@@ -188,8 +220,8 @@ class _Trace:
             return bool(np.array_equal(u * u + v * v <= 1.0, self.expected))
 
 
-def _moved(c: _Cached, now: tuple[EllipseObstacle, ...]):
-    """(cached enclosure carried along with the members, the growth that took) or None."""
+def _moved(c: _Cached, now: tuple[EllipseObstacle, ...]) -> tuple[EllipseObstacle, float]:
+    """(cached enclosure carried along with the members, the growth that took)."""
     n = len(now)
     dn = sum(b.north - a.north for a, b in zip(c.members, now)) / n
     de = sum(b.east - a.east for a, b in zip(c.members, now)) / n

@@ -15,7 +15,8 @@ from typing import Hashable, Iterable, Optional
 
 
 from usv_companion.core.association import greedy_gated_match, too_round_to_orient
-from usv_companion.core.enclosing import enclose_ellipses, touching_groups, wrap_half_turn
+from usv_companion.core.enclosing import touching_groups, wrap_half_turn
+from usv_companion.core.merging import EnclosureCache
 from usv_companion.core.types import EllipseObstacle
 
 #: A keyed report agrees with its track (see `reports_agree`) if it lies within
@@ -112,7 +113,7 @@ class ObstacleTracks:
     def __init__(self, expire_after_s: float = 3.0, gate_m: float = 1.0,
                  merge_margin_m: float = 0.0, estimate_rates: bool = True,
                  alpha: float = 0.3, beta: Optional[float] = None,
-                 allocated_sources: Iterable[str] = ("ais",)):
+                 allocated_sources: Iterable[str] = ("ais",), merge_tolerance_m: float = 0.02):
         if not (expire_after_s > 0.0 and gate_m >= 0.0 and merge_margin_m >= 0.0):
             raise ValueError("expire_after_s must be > 0, gate_m and merge_margin_m >= 0")
         if not 0.0 < alpha <= 1.0:
@@ -126,14 +127,16 @@ class ObstacleTracks:
         self._next = {UNKEYED_IDS: UNKEYED_IDS[0], AIS_IDS: AIS_IDS[0], CONFLICT_IDS: CONFLICT_IDS[0]}
         self.counters = {"created": 0, "updated": 0, "expired": 0, "removed": 0, "merged": 0,
                          "stale": 0, "id_conflicts": 0, "held": 0, "jumps": 0}
-        # `active`'s memory of the last call: pair tests, groups and enclosures are reused
-        # while the ellipses involved are exactly equal (static or unchanged tracks), pair
-        # outcomes while the pair moved less than its clearance (`touching_groups`)
+        # `active`'s memory: its last answer, given again while the extrapolated tracks are
+        # exactly equal (static or unchanged tracks); pair tests while the ellipses involved
+        # are, pair outcomes while the pair moved less than its clearance (`touching_groups`);
+        # each group's enclosure while the group moves nearly rigidly (`EnclosureCache`)
         self._pairs: dict = {}
         self._clearances: dict = {}
         self._last_obs: Optional[list[EllipseObstacle]] = None
-        self._last_groups: list[list[int]] = []
-        self._enclosures: dict = {}
+        self._last_out: list[EllipseObstacle] = []
+        self._last_merged = 0
+        self._enclosures = EnclosureCache(merge_tolerance_m)
 
     def __len__(self) -> int:
         return len(self._tracks)
@@ -229,27 +232,31 @@ class ObstacleTracks:
         two or more obstacles collide or are in close contact to each other, they can be
         approximated as a single obstacle and enclosed by a larger ellipse"). It takes the
         smallest member id (stable while the group lasts), the members' mean velocity and zero
-        turn rate. Sorted by id.
+        turn rate. Sorted by id. The enclosure is carried along from an earlier step while its
+        group moves nearly rigidly (`core.merging.EnclosureCache`): it always holds every
+        member, and each semi-axis may be up to `merge_tolerance_m` larger than that of the
+        enclosure it was carried from (so about that much larger than a fresh one).
         """
         obs = self.extrapolated(t)
-        if obs != self._last_obs:                   # the same tracks at the same place: same groups
-            self._last_groups = touching_groups(obs, self.merge_margin_m, self._pairs, self._clearances)
-            self._last_obs = obs
+        if obs == self._last_obs:                   # the same tracks at the same place: same answer
+            self.counters["merged"] += self._last_merged
+            return list(self._last_out)
+        groups = touching_groups(obs, self.merge_margin_m, self._pairs, self._clearances)
         out = []
-        enclosures = {}
-        for group in self._last_groups:
+        live = set()
+        for group in groups:
             if len(group) == 1:
                 out.append(obs[group[0]])
             else:
                 members = tuple(obs[i] for i in group)
-                enc = self._enclosures.get(members)     # exactly these members: the same ellipse
-                if enc is None:
-                    enc = enclose_ellipses(list(members))
-                enclosures[members] = enc
-                out.append(enc)
-                self.counters["merged"] += 1
-        self._enclosures = enclosures
-        return sorted(out, key=lambda ob: ob.id)
+                key = tuple(ob.id for ob in members)
+                live.add(key)
+                out.append(self._enclosures.enclosure(key, members))
+        self._enclosures.keep(live)
+        out.sort(key=lambda ob: ob.id)
+        self._last_obs, self._last_out, self._last_merged = obs, out, len(live)
+        self.counters["merged"] += len(live)
+        return list(out)
 
     # --- internals ---------------------------------------------------------------------------
     def _create(self, tid: int, source: str, key: Hashable, ob: EllipseObstacle, t: float) -> None:
