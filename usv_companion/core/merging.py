@@ -48,6 +48,9 @@ class PlanningEllipse:
 class _Cached:
     members: tuple[EllipseObstacle, ...]
     enclosure: EllipseObstacle
+    # the last carried answer and the members it was carried to (`_moved` of them, kept)
+    carried_to: tuple[EllipseObstacle, ...] | None = None
+    carried: EllipseObstacle | None = None
 
 
 class EnclosureCache:
@@ -74,8 +77,11 @@ class EnclosureCache:
         as the last call with this key, or the key is enclosed anew when they moved too far)."""
         c = self._cache.get(key)
         if c is not None and len(c.members) == len(members):
+            if c.carried is not None and c.carried_to == members:
+                return c.carried                    # what `_moved` gives again
             grown, grow = _moved(c, members)
             if grow <= self.tolerance_m:
+                c.carried_to, c.carried = members, grown
                 return grown
         enc = enclose_ellipses(list(members), self.samples, self.tol)
         self._cache[key] = _Cached(members, enc)
