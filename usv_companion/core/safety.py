@@ -138,26 +138,11 @@ class BarrierFilter:
         the direction points into (by more than asin(BOW_COSINE)) limit it, and it asks for no
         more than BACK_OFF_FRACTION of the cap astern: a bow nearly tangent to an obstacle that
         closes in must turn, not reverse."""
-        gamma = self.rate
-        dt = t - self._t
         limit = math.inf
-        for ob in self._watched:
-            x1 = north - (ob.north + ob.vn * dt)
-            x2 = east - (ob.east + ob.ve * dt)
-            phi = ob.orientation + ob.turn_rate * dt
-            c, s = math.cos(phi), math.sin(phi)
-            u = (c * x1 + s * x2) / ob.a
-            v = (-s * x1 + c * x2) / ob.b
-            rho = math.sqrt(u * u + v * v)
-            if rho < 1e-9:
-                continue
-            gu, gv = u / (ob.a * rho), v / (ob.b * rho)
-            gn, ge = c * gu - s * gv, s * gu + c * gv
-            norm = math.hypot(gn, ge)
+        for gn, ge, need, _ in self._constraints(north, east, t):
             g = gn * dn + ge * de
-            if g >= -BOW_COSINE * norm:
+            if g >= -BOW_COSINE * math.hypot(gn, ge):
                 continue             # along d the distance opens, or barely closes: not the bow's job
-            need = -gamma * (rho - 1.0) + gn * (ob.vn - ob.turn_rate * x2) + ge * (ob.ve + ob.turn_rate * x1)
             limit = min(limit, max(need / g, -BACK_OFF_FRACTION * self.speed_cap))
         return limit
 
