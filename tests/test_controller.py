@@ -122,3 +122,14 @@ def test_integrators_freeze_while_saturated():
     assert ctl.int_vx == 0.0
     ctl.integrate(0.01, 0.0, 0.0, 0.0, (1.0, 0.0), saturated=False)
     assert ctl.int_vx == pytest.approx(-0.01)
+
+
+def test_the_surge_reserve_is_asked_for_only_by_a_boat_slow_to_follow_a_velocity_ahead():
+    ctl = SlidingModeController(P, ControllerConfig(surge_reserve=0.5), speed_cap_mps=1.2)
+    ahead = (0.8 * math.cos(0.3), 0.8 * math.sin(0.3))         # 0.8 m/s, 17 degrees off the bow
+    assert ctl.surge_reserve(0.0, 0.05, ahead) == 0.5           # nearly still: get under way
+    assert ctl.surge_reserve(0.0, 0.6, ahead) == 0.0            # under way: the moment first
+    assert ctl.surge_reserve(0.0, 0.05, (0.0, 0.8)) == 0.0      # abeam: turn first
+    assert ctl.surge_reserve(0.0, 0.0, (0.1, 0.0)) == 0.0       # barely asked to move (a cusp)
+    off = SlidingModeController(P, ControllerConfig(surge_reserve=0.0), speed_cap_mps=1.2)
+    assert off.surge_reserve(0.0, 0.05, ahead) == 0.0

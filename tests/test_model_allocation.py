@@ -42,6 +42,27 @@ def test_allocation_respects_limits_gives_yaw_priority_and_keeps_the_surge_side(
             assert al.saturated
 
 
+def test_a_surge_reserve_keeps_a_common_part_under_a_saturated_moment():
+    rng = np.random.default_rng(6)
+    B, F, R, k = 0.07, 2.2, 1.0, 0.5
+    for _ in range(2000):
+        f, T = rng.uniform(-6, 6), rng.uniform(-0.3, 0.3)
+        kept = allocate(f, T, B, F, R, surge_reserve=k)
+        assert -R - 1e-12 <= kept.port_n <= F + 1e-12 and -R - 1e-12 <= kept.starboard_n <= F + 1e-12
+        got_f, got_T = forces_to_wrench(kept.port_n, kept.starboard_n, B)
+        limit = F if f > 0 else R
+        assert abs(got_f) >= min(abs(f), 2 * k * limit) - 1e-9 and got_f * f >= -1e-12
+        plain = allocate(f, T, B, F, R)
+        if not plain.saturated:                    # within the pair's reach nothing changes
+            assert kept == plain
+    # the moment's priority alone: a full turn leaves no common part at all
+    f_plain, _ = forces_to_wrench(*allocate(2.0, 0.2, B, 2.2, 2.2)[:2], B)
+    f_kept, T_kept = forces_to_wrench(*allocate(2.0, 0.2, B, 2.2, 2.2, surge_reserve=k)[:2], B)
+    assert f_plain == pytest.approx(0.0) and f_kept == pytest.approx(2.0) and T_kept > 0.05
+    # a forward-only boat asked to brake still turns (no reverse limit to keep a share of)
+    assert forces_to_wrench(*allocate(-1.0, 0.02, B, 2.2, 0.0, surge_reserve=k)[:2], B)[1] > 0.0
+
+
 def test_wrench_limits_apply_before_the_propellers():
     al = allocate(2.0, 0.1, 0.07, 0.6, 0.6, max_surge_n=0.59, max_moment_nm=0.042)
     f, T = forces_to_wrench(al.port_n, al.starboard_n, 0.07)

@@ -261,3 +261,20 @@ def test_a_limit_cycle_stalled_in_a_cusp_is_reversed(tmp_path):
     assert freed["caught"] and not freed["collided"]
     plans = [(p["obstacle_id"], p["direction"]) for p in freed["trajectories"]]
     assert any(a[0] == b[0] is not None and a[1] != b[1] for a, b in zip(plans, plans[1:]))
+
+
+def test_a_slow_boat_keeps_surge_thrust_while_it_turns(tmp_path):
+    """A campaign scene (seed 1, scene 1705, crossing; generated, not stored): four moving
+    obstacles, one turning. With the yaw moment's priority alone (`surge_reserve: 0`) the
+    saturated heading loop leaves no surge, the vessel turns on the spot while obstacle 4
+    closes, and is hit. With the reserve it gets under way as it turns and passes clear."""
+    name, _ = draw_scene(1, 1705, "crossing", tmp_path, k=284)
+    scenario = load_scenario(tmp_path / name)
+    controller = scenario.pilot.controller
+    assert controller.surge_reserve > 0.0
+    pivoting = dataclasses.replace(scenario, pilot=dataclasses.replace(
+        scenario.pilot, controller=dataclasses.replace(controller, surge_reserve=0.0)))
+    hit = simulate(pivoting, keep_log=False).metrics
+    assert hit["collided"]
+    clear = simulate(scenario, keep_log=False).metrics
+    assert clear["caught"] and not clear["collided"] and clear["clearance_m"] > 0.05

@@ -211,6 +211,8 @@ CONTROLLER = Record(ControllerConfig, {
                                      "from the lateral law into the heading law"),
     "heading_blend_end_rad": Angle("[0, 180]", "... and is the heading law's alone from here (equal to the "
                                    "start: no blend)"),
+    "surge_reserve": Num("[0, 1]", "", "share of each propeller's limit kept for surge while the boat is slow "
+                         "to follow a desired velocity ahead of its bow (0: yaw priority alone)"),
 }, checks=[Below("guard_exit_rad", "guard_enter_rad"),
            Below("heading_blend_start_rad", "heading_blend_end_rad", strict=False)])
 

@@ -53,6 +53,16 @@ than the vessel's `min_turn_speed_mps` (a boat that yaws only when moving ahead,
 motorboat, turns on a circle instead of pivoting),
 
     f = m11 lambda1 (v_ref - vx) - m22 vy w + d1 g1(vx).
+
+Surge reserve (`surge_reserve`): the allocation gives the yaw moment priority, so a heading
+loop that saturates the moment leaves no common part, and a boat asked to move off ahead of
+its bow pivots on the spot instead (seen on random scenes: after a switch to the next cycle a
+vessel swung its bow 80 degrees at its top yaw rate, overshot and swung back, the propellers in
+full differential throughout; it slowed from 0.9 to 0.07 m/s and a crosser closing at 0.54 m/s
+hit it, `s1_01705_crossing`). While the boat is that slow to follow a desired velocity ahead
+of it, `surge_reserve` of each propeller's limit is kept for the surge force: the turn is
+slower, and the boat gets under way along it. At speed, or with the desired velocity abeam or
+astern (the guard, a cusp between two obstacles), yaw priority is unchanged.
 """
 
 from __future__ import annotations
@@ -80,6 +90,7 @@ class ControllerConfig:
     lateral_band_mps: float = 0.1         # fallback band on v_xd - (m11/m22) v_x; 0: the SMC everywhere
     heading_blend_start_rad: float = math.radians(30.0)   # desired velocity this far off the bow:
     heading_blend_end_rad: float = math.radians(60.0)     # ... blend to the heading law (equal: off)
+    surge_reserve: float = 0.5            # of each propeller's limit, kept for surge while slow
 
 
 @dataclass
@@ -91,6 +102,13 @@ class ControlOutput:
     mode: str                         # "smc" | "guard"
 
 
+#: The surge reserve applies while the desired velocity is within 60 degrees of the bow (this
+#: cosine), asks for at least this fraction of the speed cap, and the boat moves at under this
+#: fraction of it along the bow (`surge_reserve`).
+RESERVE_CONE_COSINE = 0.5
+RESERVE_MIN_SPEED = 0.25
+RESERVE_SLOW_FRACTION = 0.5
+
 #: Below this desired speed (m/s) the desired velocity has no direction.
 _NO_DIRECTION_MPS = 1e-9
 
@@ -100,10 +118,12 @@ def sat(x: float) -> float:
 
 
 class SlidingModeController:
-    def __init__(self, model: ModelParams, config: ControllerConfig, min_turn_speed_mps: float = 0.0):
+    def __init__(self, model: ModelParams, config: ControllerConfig, min_turn_speed_mps: float = 0.0,
+                 speed_cap_mps: float = math.inf):
         self.p = model
         self.c = config
         self.min_turn_speed = min_turn_speed_mps
+        self.speed_cap = speed_cap_mps
         self.int_vx = 0.0
         self.int_vy = 0.0
         self.guard = False
@@ -217,6 +237,21 @@ class SlidingModeController:
         v_ref = min(v_ref, surge_limit)
         f = p.m11 * c.lambda1 * (v_ref - vx) - p.m22 * vy * w + p.d1 * spow(vx, p.alpha1)
         return ControlOutput(f, T, 0.0, 0.0, "guard")
+
+    def surge_reserve(self, yaw: float, vx: float, F) -> float:
+        """The share of each propeller's limit the allocation keeps for the surge force
+        (`allocation.allocate`): `surge_reserve` while the boat is slow to follow a desired
+        velocity ahead of it (within 60 degrees of the bow, RESERVE_CONE_COSINE; at least
+        RESERVE_MIN_SPEED of the cap; the surge speed under RESERVE_SLOW_FRACTION of its
+        component along the bow), else none (yaw priority alone)."""
+        if self.c.surge_reserve <= 0.0:
+            return 0.0
+        speed = math.hypot(F[0], F[1])
+        vxd = F[0] * math.cos(yaw) + F[1] * math.sin(yaw)
+        slow = vx < RESERVE_SLOW_FRACTION * vxd
+        ahead = vxd >= RESERVE_CONE_COSINE * speed
+        asked = speed >= RESERVE_MIN_SPEED * self.speed_cap
+        return self.c.surge_reserve if slow and ahead and asked else 0.0
 
     def integrate(self, dt: float, yaw, vx, vy, F, saturated: bool):
         """Advance the surface integrals, frozen while saturated or in the guard (the surge

@@ -37,7 +37,8 @@ class Pilot:
         v = config.vessel
         self.estimator = StateEstimator(v.model, config.estimator)
         self.planner = Planner(config.planner, v)
-        self.controller = SlidingModeController(v.model, config.controller, v.min_turn_speed_mps)
+        self.controller = SlidingModeController(v.model, config.controller, v.min_turn_speed_mps,
+                                                config.planner.speed_cap_mps)
         self._t: Optional[float] = None
         self._applied = (0.0, 0.0)     # (f, T) of the last command actually allocated
         self._saturated = False
@@ -82,7 +83,8 @@ class Pilot:
         if not (math.isfinite(out.f) and math.isfinite(out.T)):
             raise ArithmeticError(f"controller produced a non-finite wrench at t={t}")
         alloc = allocate(out.f, out.T, vessel.separation_m, vessel.max_forward_n, vessel.max_reverse_n,
-                         vessel.max_surge_force_n, vessel.max_yaw_moment_nm)
+                         vessel.max_surge_force_n, vessel.max_yaw_moment_nm,
+                         self.controller.surge_reserve(yaw, vx, Fw))
         self._saturated = alloc.saturated
         self._applied = forces_to_wrench(alloc.port_n, alloc.starboard_n, vessel.separation_m)
         cmd = ThrustCommand(alloc.port_n, alloc.starboard_n, vessel.thrusters.command(alloc.port_n),
@@ -115,7 +117,8 @@ class Pilot:
         switch)."""
         self.estimator = StateEstimator(self.config.vessel.model, self.config.estimator)
         self.controller = SlidingModeController(self.config.vessel.model, self.config.controller,
-                                              self.config.vessel.min_turn_speed_mps)
+                                                self.config.vessel.min_turn_speed_mps,
+                                                self.config.planner.speed_cap_mps)
         self._t = None
         self._applied = (0.0, 0.0)
         self._saturated = False
