@@ -17,8 +17,8 @@ from .plant import plant_for
 from .truth import hull_clearance, hull_hits_ellipse
 from ..core.geometry import level, signed_distance
 from ..core.pilot import Pilot
-from ..core.types import Pose
-from ..scenario import Scenario
+from ..core.types import EllipseObstacle, Pose
+from ..scenario import Scenario, obstacles_at
 
 LOG_COLUMNS = ("t", "north", "east", "yaw", "vx", "vy", "omega", "est_vx", "est_vy", "est_omega",
                "target_north", "target_east", "mode", "obstacle_id", "desired_vn", "desired_ve",
@@ -75,6 +75,46 @@ class Judge:
         return min((v for v in self.min_clear.values()), default=None)
 
 
+class ObstacleTimeline:
+    """`scenario.obstacles_at(t)`, value for value, with the static obstacles built once.
+
+    An obstacle with no velocity, turn rate or course rate is the same at every t >= 0:
+    `at(t)` adds 0.0 * t, whose value (and sign of zero) does not depend on t, so `at(0.0)`
+    equals `at(t)` in every bit. Only the moving ones are advanced at each step."""
+
+    def __init__(self, scenario: Scenario):
+        self.scenario = scenario
+        rates = scenario.course_rates or (0.0,) * len(scenario.obstacles)
+        self.moving = [i for i, (ob, w) in enumerate(zip(scenario.obstacles, rates))
+                       if not _is_static(ob, w)]
+        self.moving_initial = tuple(scenario.obstacles[i] for i in self.moving)
+        self.moving_rates = tuple(rates[i] for i in self.moving) if scenario.course_rates else ()
+        self.at_rest = obstacles_at(scenario.obstacles, 0.0, scenario.course_rates)
+
+    def at(self, t: float) -> list[EllipseObstacle]:
+        """The obstacles at time t (a new list each call, as `Scenario.obstacles_at` gives)."""
+        out = list(self.at_rest)
+        if self.moving:
+            now = obstacles_at(self.moving_initial, t, self.moving_rates)
+            for i, ob in zip(self.moving, now):
+                out[i] = ob
+        return out
+
+
+def _is_static(ob: EllipseObstacle, course_rate: float) -> bool:
+    """True if the obstacle neither moves, turns nor follows an arc."""
+    return ob.vn == 0.0 and ob.ve == 0.0 and ob.turn_rate == 0.0 and course_rate == 0.0
+
+
+def _all_finite(values) -> bool:
+    """True if every value is finite (an explicit loop: cheaper than all() on a generator)."""
+    isfinite = math.isfinite
+    for v in values:
+        if not isfinite(v):
+            return False
+    return True
+
+
 def simulate(scenario: Scenario, keep_log: bool = True, seed: Optional[int] = None,
              track_period_s: Optional[float] = None) -> SimulationResult:
     """Run a scenario offline. `track_period_s` adds the decimated true path
@@ -87,6 +127,7 @@ def simulate(scenario: Scenario, keep_log: bool = True, seed: Optional[int] = No
     n_steps = int(round(sim.duration_s / sim.dt_s))
     per_track = max(int(round(track_period_s / sim.dt_s)), 1) if track_period_s else 0
     judge = Judge(scenario)
+    timeline = ObstacleTimeline(scenario)
     trajectories: list[dict] = []
     track: list[list[float]] = []
     result = SimulationResult(metrics={})
@@ -104,7 +145,7 @@ def simulate(scenario: Scenario, keep_log: bool = True, seed: Optional[int] = No
     for i in range(n_steps + 1):
         t = i * sim.dt_s
         n, e, yaw = plant.pose
-        obstacles = scenario.obstacles_at(t)
+        obstacles = timeline.at(t)
         target = scenario.target.state(t)
         judge.observe(obstacles, n, e, yaw)
         path += math.hypot(n - prev_pos[0], e - prev_pos[1])
@@ -144,7 +185,7 @@ def simulate(scenario: Scenario, keep_log: bool = True, seed: Optional[int] = No
                                    status.surge_force_n, status.yaw_moment_nm, status.s1, status.s2,
                                    dist, int(status.saturated)))
         plant.step(sim.dt_s, cmd.port_n, cmd.starboard_n)
-        if not all(math.isfinite(v) for v in plant.state):
+        if not _all_finite(plant.state):
             nonfinite = True
             break
         peak_speed = max(peak_speed, math.hypot(*plant.ground_velocity()))
