@@ -65,7 +65,9 @@ class Judge:
                 hit = d < self.reach and hull_hits_ellipse(ob, n, e, yaw, self.length, self.beam)
                 if hit:
                     self.collided_with.add(ob.id)
-                clear = hull_clearance(ob, n, e, yaw, self.length, self.beam)
+                # only min(min_hull_clear, clear) is kept: edges that cannot go below it are skipped
+                clear = hull_clearance(ob, n, e, yaw, self.length, self.beam,
+                                       skip_above=self.min_hull_clear)
                 self.min_hull_clear = min(self.min_hull_clear, min(clear, 0.0) if hit else clear)
 
     def clearance(self) -> Optional[float]:

@@ -68,29 +68,64 @@ _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
 
 def hull_clearance(ob: EllipseObstacle, north: float, east: float, yaw: float,
-                   length: float, beam: float, iterations: int = 24) -> float:
+                   length: float, beam: float, iterations: int = 24,
+                   skip_above: float = math.inf) -> float:
     """Distance (m) from the hull rectangle's outline to the ellipse boundary (negative where
     an outline point is inside). Outside a convex set the distance is convex along a segment,
-    so a golden-section search per edge finds its minimum."""
+    so a golden-section search per edge finds its minimum.
+
+    `skip_above`: a caller that only needs min(skip_above, clearance) may pass its current
+    minimum; an edge whose distance provably cannot come below it (nor below the edges searched
+    before it) is then not searched (`_edge_lower_bound`). The value returned is the same
+    whenever it is below `skip_above`; otherwise it is only known to be at least that."""
     pts = hull_corners(north, east, yaw, length, beam)
     best = math.inf
     for (n0, e0), (n1, e1) in zip(pts, pts[1:] + pts[:1]):
-        def d(u):
-            return signed_distance(ob, n0 + u * (n1 - n0), e0 + u * (e1 - e0))
-        lo, hi = 0.0, 1.0
-        x1, x2 = hi - _GOLDEN * (hi - lo), lo + _GOLDEN * (hi - lo)
-        f1, f2 = d(x1), d(x2)
-        for _ in range(iterations):
-            if f1 < f2:
-                hi, x2, f2 = x2, x1, f1
-                x1 = hi - _GOLDEN * (hi - lo)
-                f1 = d(x1)
-            else:
-                lo, x1, f1 = x1, x2, f2
-                x2 = lo + _GOLDEN * (hi - lo)
-                f2 = d(x2)
-        best = min(best, f1, f2, d(0.0))
+        if skip_above != math.inf and _edge_lower_bound(ob, n0, e0, n1, e1) >= min(best, skip_above):
+            continue
+        best = min(best, _edge_clearance(ob, n0, e0, n1, e1, iterations))
     return best
+
+
+def _edge_clearance(ob: EllipseObstacle, n0: float, e0: float, n1: float, e1: float,
+                    iterations: int) -> float:
+    """Golden-section minimum of the signed distance along the edge p0-p1 (and at p0)."""
+    def d(u):
+        return signed_distance(ob, n0 + u * (n1 - n0), e0 + u * (e1 - e0))
+    lo, hi = 0.0, 1.0
+    x1, x2 = hi - _GOLDEN * (hi - lo), lo + _GOLDEN * (hi - lo)
+    f1, f2 = d(x1), d(x2)
+    for _ in range(iterations):
+        if f1 < f2:
+            hi, x2, f2 = x2, x1, f1
+            x1 = hi - _GOLDEN * (hi - lo)
+            f1 = d(x1)
+        else:
+            lo, x1, f1 = x1, x2, f2
+            x2 = lo + _GOLDEN * (hi - lo)
+            f2 = d(x2)
+    return min(f1, f2, d(0.0))
+
+
+#: pieces of an edge for its lower bound: at most this many ...
+_BOUND_PIECES = 4
+#: ... and the bound's slack (m, per metre of semi-axis): far above the signed distance's
+#: rounding (and its 1e-9 b snap to the major axis), so a skipped edge's searched minimum
+#: could not have been below the bound
+_BOUND_SLACK = 1e-6
+
+
+def _edge_lower_bound(ob: EllipseObstacle, n0: float, e0: float, n1: float, e1: float) -> float:
+    """A value no greater than any signed distance `_edge_clearance` can find on the edge.
+
+    The signed distance is 1-Lipschitz, so on a piece of the edge it is at least its value at
+    the piece's midpoint less half the piece's length; the edge is cut into pieces about as
+    long as a quarter of it, and the bound less a slack for rounding."""
+    dn, de = n1 - n0, e1 - e0
+    half = math.hypot(dn, de) / (2.0 * _BOUND_PIECES)
+    bound = min(signed_distance(ob, n0 + (k + 0.5) / _BOUND_PIECES * dn, e0 + (k + 0.5) / _BOUND_PIECES * de)
+                for k in range(_BOUND_PIECES))
+    return bound - half - _BOUND_SLACK * (1.0 + ob.a + ob.b)
 
 
 class TruthRecorder:
