@@ -21,16 +21,17 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = ["paper_sim_case1", "paper_sim_case2", "paper_experiment", "marina_hull_margin_noise",
          "workboat_harbour"]
-CAMPAIGN = Path("/work/campaigns/seed1")
 WALL_CLOCK = ("wall_time_s", "real_time_factor")
 
 
-def scenes() -> list[Path]:
-    """The five paper scenes and the first 24 campaign scenes of seed 1."""
+def scenes(python: str, campaign_dir: Path) -> list[Path]:
+    """The five paper scenes and the first 24 campaign scenes of seed 1 (generated into
+    `campaign_dir`: the generator draws each scene from its own index's seed)."""
+    if not any(campaign_dir.glob("s1_*.yaml")):
+        subprocess.run([python, "-m", "usv_companion.cli", "campaign", "generate", "--seed", "1",
+                        "--count", "24", "--out", str(campaign_dir)], check=True, cwd="/tmp")
     out = [ROOT / "config" / "scenarios" / f"{name}.yaml" for name in PAPER]
-    for k in range(24):
-        out += sorted(CAMPAIGN.glob(f"s1_{k:05d}_*.yaml"))
-    return out
+    return out + sorted(campaign_dir.glob("s1_*.yaml"))
 
 
 def strip_wall_clock(path: Path) -> None:
@@ -43,7 +44,7 @@ def strip_wall_clock(path: Path) -> None:
 
 def record(out_dir: Path, python: str) -> None:
     out_dir.mkdir(parents=True, exist_ok=True)
-    for scene in scenes():
+    for scene in scenes(python, out_dir.parent / f"{out_dir.name}.scenes"):
         stem = scene.stem
         base = [python, "-m", "usv_companion.cli", "simulate", str(scene), "--quiet"]
         subprocess.run(base + ["--metrics", str(out_dir / f"{stem}.log_kept.json"),
