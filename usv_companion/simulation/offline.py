@@ -85,7 +85,6 @@ class ObstacleTimeline:
     equals `at(t)` in every bit. Only the moving ones are advanced at each step."""
 
     def __init__(self, scenario: Scenario):
-        self.scenario = scenario
         rates = scenario.course_rates or (0.0,) * len(scenario.obstacles)
         self.moving = [i for i, (ob, w) in enumerate(zip(scenario.obstacles, rates))
                        if not _is_static(ob, w)]
@@ -106,15 +105,6 @@ class ObstacleTimeline:
 def _is_static(ob: EllipseObstacle, course_rate: float) -> bool:
     """True if the obstacle neither moves, turns nor follows an arc."""
     return ob.vn == 0.0 and ob.ve == 0.0 and ob.turn_rate == 0.0 and course_rate == 0.0
-
-
-def _all_finite(values) -> bool:
-    """True if every value is finite (an explicit loop: cheaper than all() on a generator)."""
-    isfinite = math.isfinite
-    for v in values:
-        if not isfinite(v):
-            return False
-    return True
 
 
 def simulate(scenario: Scenario, keep_log: bool = True, seed: Optional[int] = None,
@@ -187,7 +177,7 @@ def simulate(scenario: Scenario, keep_log: bool = True, seed: Optional[int] = No
                                    status.surge_force_n, status.yaw_moment_nm, status.s1, status.s2,
                                    dist, int(status.saturated)))
         plant.step(sim.dt_s, cmd.port_n, cmd.starboard_n)
-        if not _all_finite(plant.state):
+        if not all(math.isfinite(v) for v in plant.state):
             nonfinite = True
             break
         peak_speed = max(peak_speed, math.hypot(*plant.ground_velocity()))
