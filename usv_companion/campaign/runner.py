@@ -62,7 +62,7 @@ def run_scene(text: str, name: str) -> dict:
     switches, pair_max = plan_switches(main["trajectories"])
     metrics = {k: main[k] for k in ("caught", "catch_time_s", "collided", "collided_with", "collision_model",
                                     "clearance_m", "min_clearance_m", "trajectories", "saturation_fraction",
-                                    "guard_fraction", "peak_force_n", "peak_speed_mps",
+                                    "guard_fraction", "shield_fraction", "peak_force_n", "peak_speed_mps",
                                     "peak_desired_speed_mps", "path_length_m", "path_to_catch_m",
                                     "final_distance_m", "non_finite", "sim_time_s")}
     metrics.update(switches=switches, max_pair_switches=pair_max, flicker=flickered(pair_max))

@@ -189,6 +189,12 @@ PLANNER = Record(PlannerConfig, {
     "merge_touching": Flag("safe mode: touching inflated ellipses are planned around as one"),
     "stall_s": Num("[0, 600]", "s", "safe mode: a limit cycle the safety filter has held the vessel "
                    "still on this long is reversed (0: never)"),
+    "shield": Flag("safe mode: a propeller command predicted to meet a moving obstacle is replaced by "
+                   "the clearest escape (docs/planner.md, rule 14)"),
+    "shield_check_s": Num("(0, 10]", "s", "safe mode: the shield checks the command held this long"),
+    "shield_escape_s": Num("(0, 10]", "s", "safe mode: the shield scores its escapes over this horizon"),
+    "shield_margin_m": Num("[0, 10]", "m", "safe mode: the shield keeps this far outside the inflated "
+                           "ellipses"),
 }, checks=[NotBoth("inflation_m", "hull_margin_m")])
 
 CONTROLLER = Record(ControllerConfig, {

@@ -19,6 +19,7 @@ from .controller import ControllerConfig, SlidingModeController
 from .estimator import EstimatorConfig, StateEstimator
 from .model import body_accelerations, forces_to_wrench
 from .planner import Planner, PlannerConfig
+from .shield import CollisionShield
 from .types import EllipseObstacle, Pose, Status, TargetState, ThrustCommand
 from .vessel import Vessel
 
@@ -43,6 +44,11 @@ class Pilot:
         self._applied = (0.0, 0.0)     # (f, T) of the last command actually allocated
         self._saturated = False
         self._last: Optional[tuple[ThrustCommand, Status]] = None
+        p = config.planner
+        self.shield = (CollisionShield(v.model, v.separation_m, v.max_forward_n, v.max_reverse_n,
+                                       p.inflation_m + p.shield_margin_m, p.shield_check_s,
+                                       p.shield_escape_s)
+                       if p.shield and not p.paper_mode else None)
 
     def step(self, t: float, pose: Pose, target: Optional[TargetState],
              obstacles: Sequence[EllipseObstacle] = ()) -> tuple[ThrustCommand, Status]:
@@ -85,17 +91,21 @@ class Pilot:
         alloc = allocate(out.f, out.T, vessel.separation_m, vessel.max_forward_n, vessel.max_reverse_n,
                          vessel.max_surge_force_n, vessel.max_yaw_moment_nm,
                          self.controller.surge_reserve(yaw, vx, Fw))
+        port, starboard = alloc.port_n, alloc.starboard_n
         self._saturated = alloc.saturated
-        self._applied = forces_to_wrench(alloc.port_n, alloc.starboard_n, vessel.separation_m)
-        cmd = ThrustCommand(alloc.port_n, alloc.starboard_n, vessel.thrusters.command(alloc.port_n),
-                            vessel.thrusters.command(alloc.starboard_n))
+        escape = self.shield.guard(est, (port, starboard), obstacles) if self.shield is not None else None
+        if escape is not None:          # the integrators do not wind up on thrust not asked for
+            port, starboard = escape
+            self._saturated = True
+        self._applied = forces_to_wrench(port, starboard, vessel.separation_m)
+        cmd = ThrustCommand(port, starboard, vessel.thrusters.command(port), vessel.thrusters.command(starboard))
         plan = self.planner.plan
         assert plan is not None                    # set by the first update
-        mode = "guard" if out.mode == "guard" else plan.kind
+        mode = "shield" if escape is not None else "guard" if out.mode == "guard" else plan.kind
         status = Status(t=t, mode=mode, obstacle_id=plan.obstacle_id, direction=plan.direction,
                         desired_vn=F[0], desired_ve=F[1], surge_force_n=self._applied[0],
                         yaw_moment_nm=self._applied[1], s1=out.s1, s2=out.s2,
-                        saturated=alloc.saturated,
+                        saturated=self._saturated,
                         distance_to_target_m=math.hypot(target.north - n, target.east - e),
                         switched=switched, estimate=est[:6])
         self._last = (cmd, status)
@@ -123,6 +133,8 @@ class Pilot:
         self._applied = (0.0, 0.0)
         self._saturated = False
         self._last = None
+        if self.shield is not None:
+            self.shield.active = False
 
     def _idle(self, t, est):
         self._applied = (0.0, 0.0)

@@ -105,6 +105,10 @@ class PlannerConfig:
     merge_touching: bool = True        # safe mode: touching inflated ellipses planned as one
     stall_s: float = 5.0               # safe mode: a cycle the filter has stalled this long is
                                        # reversed (0: never)
+    shield: bool = True                # safe mode: the collision shield checks each command
+    shield_check_s: float = 1.0        # ... held this long, against the moving obstacles
+    shield_escape_s: float = 2.0       # ... and scores its escapes over this horizon
+    shield_margin_m: float = 0.05      # ... on the (inflated) ellipses grown by this
 
 
 @dataclass(frozen=True)

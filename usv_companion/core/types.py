@@ -82,7 +82,7 @@ class Status:
     """What the Pilot decided on one step, for logs, telemetry and tests."""
 
     t: float
-    mode: str                      # "target" | "limit_cycle" | "guard" | "idle"
+    mode: str                      # "target" | "limit_cycle" | "guard" | "shield" | "idle"
     obstacle_id: Optional[int]     # active limit cycle, or None
     direction: Optional[str]       # "cw" | "ccw" on a north-up map, or None
     desired_vn: float

@@ -126,7 +126,7 @@ def simulate(scenario: Scenario, keep_log: bool = True, seed: Optional[int] = No
     caught_t = None
     path_at_catch = None
     peak = peak_speed = peak_desired = 0.0
-    sat_steps = control_steps = guard_steps = 0
+    sat_steps = control_steps = guard_steps = shield_steps = 0
     path = 0.0
     cmd = None
     nonfinite = False
@@ -159,6 +159,7 @@ def simulate(scenario: Scenario, keep_log: bool = True, seed: Optional[int] = No
             control_steps += 1
             sat_steps += status.saturated
             guard_steps += status.mode == "guard"
+            shield_steps += status.mode == "shield"
             peak = max(peak, abs(cmd.port_n), abs(cmd.starboard_n))
             peak_desired = max(peak_desired, math.hypot(status.desired_vn, status.desired_ve))
             if not cmd.is_finite():
@@ -197,6 +198,7 @@ def simulate(scenario: Scenario, keep_log: bool = True, seed: Optional[int] = No
         "peak_desired_speed_mps": peak_desired,
         "saturation_fraction": sat_steps / control_steps if control_steps else 0.0,
         "guard_fraction": guard_steps / control_steps if control_steps else 0.0,
+        "shield_fraction": shield_steps / control_steps if control_steps else 0.0,
         "path_length_m": path,
         "path_to_catch_m": path_at_catch,
         "final_distance_m": dist,
