@@ -267,9 +267,12 @@ def test_a_slow_boat_keeps_surge_thrust_while_it_turns(tmp_path):
     """A campaign scene (seed 1, scene 1705, crossing; generated, not stored): four moving
     obstacles, one turning. With the yaw moment's priority alone (`surge_reserve: 0`) the
     saturated heading loop leaves no surge, the vessel turns on the spot while obstacle 4
-    closes, and is hit. With the reserve it gets under way as it turns and passes clear."""
+    closes, and is hit. With the reserve it gets under way as it turns and passes clear (both
+    without the collision shield, which would take over before the hit)."""
     name, _ = draw_scene(1, 1705, "crossing", tmp_path, k=284)
     scenario = load_scenario(tmp_path / name)
+    unshielded = dataclasses.replace(scenario.pilot.planner, shield=False)   # the reserve alone
+    scenario = dataclasses.replace(scenario, pilot=dataclasses.replace(scenario.pilot, planner=unshielded))
     controller = scenario.pilot.controller
     assert controller.surge_reserve > 0.0
     pivoting = dataclasses.replace(scenario, pilot=dataclasses.replace(

@@ -1,0 +1,115 @@
+"""The collision shield (core/shield.py, docs/planner.md rule 14): its rollout, when it takes
+over, and the campaign scene it was built against."""
+
+import dataclasses
+import math
+
+from usv_companion.campaign.generate import draw_scene
+from usv_companion.config import load_scenario
+from usv_companion.core.geometry import signed_distance
+from usv_companion.core.obstacles import ObstacleSet
+from usv_companion.core.shield import CollisionShield
+from usv_companion.core.types import EllipseObstacle
+from usv_companion.core.vessel import Vessel
+from usv_companion.simulation.offline import simulate
+from usv_companion.simulation.plant import Plant, PlantParams
+
+VESSEL = Vessel()
+AT_REST = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)      # north, east, yaw, vx, vy, omega, current
+
+
+def shield(**kw) -> CollisionShield:
+    return CollisionShield(VESSEL.model, VESSEL.separation_m, VESSEL.max_forward_n, VESSEL.max_reverse_n,
+                           kw.pop("margin_m", 0.05), **kw)
+
+
+def rammer(distance_m=0.5, speed=0.5) -> EllipseObstacle:
+    """An ellipse abeam to port (west; its minor axis toward the vessel), closing on the
+    resting vessel from `distance_m`."""
+    return EllipseObstacle(1, 0.0, -(distance_m + 0.4), 0.6, 0.4, 0.0, 0.0, speed)
+
+
+def test_the_rollout_follows_the_plant():
+    """Held thrust, 2 s: the rollout's track passes within 8 cm of the simulated plant's (RK4,
+    10 ms) end point (its clearance to a 1 mm ellipse placed there). Its 0.1 s Euler steps
+    are that coarse at full ahead; the turns come within 3 cm."""
+    for pair in [(2.2, 2.2), (2.2, -2.2), (2.2, 1.1), (-2.2, 0.0)]:
+        plant = Plant(PlantParams(VESSEL.model, VESSEL.separation_m, 2.2, 2.2), 0.0, 0.0, 0.3)
+        plant.state = (0.0, 0.0, 0.3, 0.4, 0.05, 0.2)
+        for _ in range(200):
+            plant.step(0.01, *pair)
+        n, e = plant.state[:2]
+        marker = EllipseObstacle(9, n, e, 1e-3, 1e-3)
+        s = shield(margin_m=0.0)
+        clear = s.clearance((0.0, 0.0, 0.3, 0.4, 0.05, 0.2, 0.0, 0.0), pair, [marker], 2.0)
+        assert clear < (0.08 if pair == (2.2, 2.2) else 0.03), (pair, clear)
+
+
+def test_a_resting_vessel_gets_out_of_the_way():
+    """Zero thrust, an ellipse closing abeam at 0.5 m/s from 0.5 m: contact within the check.
+    The shield sends an escape, and the plant driven by it stays clear where idling is hit."""
+    s = shield()
+    ob = rammer()
+    assert s.clearance(AT_REST, (0.0, 0.0), [ob], 2.0) < 0.0
+    escape = s.guard(AT_REST, (0.0, 0.0), [ob])
+    assert escape is not None and s.active and s.engagements == 1
+    for pair, hit in [((0.0, 0.0), True), (escape, False)]:
+        plant = Plant(PlantParams(VESSEL.model, VESSEL.separation_m, 2.2, 2.2))
+        least = math.inf
+        for k in range(1, 201):
+            plant.step(0.01, *pair)
+            least = min(least, signed_distance(ob.at(0.01 * k), *plant.state[:2]))
+        assert (least < 0.0) == hit, (pair, least)
+
+
+def test_it_leaves_the_command_alone_when_nothing_moving_threatens():
+    s = shield()
+    static_ahead = EllipseObstacle(2, 0.5, 0.0, 0.3, 0.3)          # the planner's business
+    assert s.guard(AT_REST, (2.2, 2.2), [static_ahead]) is None
+    far = rammer(distance_m=3.0)                                    # 3 m at 0.5 m/s: not in 1 s
+    assert s.guard(AT_REST, (0.0, 0.0), [far]) is None
+    leaving = rammer()._replace(ve=-0.5)
+    assert s.guard(AT_REST, (0.0, 0.0), [leaving]) is None
+    assert not s.active and s.engagements == 0
+
+
+def test_it_lets_go_only_once_the_planners_command_is_clear_by_the_release_margin():
+    """Hysteresis: a threat the idle command clears by less than `release_m` is left alone by
+    a fresh shield but not by one already engaged; one cleared by more releases it."""
+    probe = shield(release_m=0.05)
+    marginal = [d / 100.0 for d in range(50, 120)
+                if 0.005 < probe.clearance(AT_REST, (0.0, 0.0), [rammer(d / 100.0)], probe.check_s) < 0.045]
+    assert marginal
+    threat = rammer(marginal[len(marginal) // 2])
+    assert shield(release_m=0.05).guard(AT_REST, (0.0, 0.0), [threat]) is None
+    engaged = shield(release_m=0.05)
+    assert engaged.guard(AT_REST, (0.0, 0.0), [rammer()]) is not None
+    assert engaged.guard(AT_REST, (0.0, 0.0), [threat]) is not None and engaged.active
+    assert engaged.guard(AT_REST, (0.0, 0.0), [rammer(2.0)]) is None and not engaged.active
+    assert engaged.engagements == 1
+
+
+def test_an_obstacle_set_gives_the_same_answer_as_a_list():
+    obstacles = [rammer(), EllipseObstacle(3, 1.0, 1.0, 0.4, 0.2, 0.5), EllipseObstacle(4, 40.0, 0.0, 1.0, 1.0)]
+    assert shield().guard(AT_REST, (0.0, 0.0), obstacles) == shield().guard(AT_REST, (0.0, 0.0),
+                                                                           ObstacleSet(obstacles))
+    subset = ObstacleSet(obstacles)
+    assert subset.moving == (obstacles[0],)
+    assert subset.static_near(0.0, 0.0, 5.0) == [obstacles[1]]
+
+
+def test_a_crosser_reaching_a_slow_boat_is_escaped(tmp_path):
+    """A campaign scene (seed 1, scene 979, crossing; generated, not stored): the vessel is
+    backing away from a spinning crosser's tip while another closes from astern at 0.56 m/s.
+    Without the shield it is hit; with it the escape keeps it clear and it is still caught."""
+    name, _ = draw_scene(1, 979, "crossing", tmp_path, k=163)
+    scenario = load_scenario(tmp_path / name)
+    planner = scenario.pilot.planner
+    assert planner.shield
+    unshielded = dataclasses.replace(scenario, pilot=dataclasses.replace(
+        scenario.pilot, planner=dataclasses.replace(planner, shield=False)))
+    hit = simulate(unshielded, keep_log=False).metrics
+    assert hit["collided"] and hit["shield_fraction"] == 0.0
+    clear = simulate(scenario, keep_log=False).metrics
+    assert clear["caught"] and not clear["collided"] and clear["clearance_m"] > 0.05
+    assert clear["shield_fraction"] > 0.0
