@@ -4,8 +4,8 @@ default): the time of `ObstacleTracks.active(t)` per 50 Hz control step at 10, 5
 tracks, and of the `touching_groups` call in it alone (timed on the same extrapolated tracks,
 with its own pair cache and clearances, on the steps where `active` calls it: the tracks
 moved); the rest is mostly the enclosing ellipses of groups with a moving member, computed
-anew whenever the group has moved more than merge_tolerance_m from rigidly since its last
-(carried along meanwhile: `core.merging.EnclosureCache`). Prints figures; asserts nothing.
+anew (warm-started) whenever carrying the last one along would grow it by more than
+merge_tolerance_m (`core.group_enclosures.GroupEnclosures`). Prints figures; asserts nothing.
 
 The scene is a harbour: 70 % of the tracks are moored boats in rows of 2-4 touching hulls
 (static, re-reported every 0.5 s as a chart or range sensor would), 30 % vessels under way at

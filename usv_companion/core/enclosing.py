@@ -43,6 +43,13 @@ def enclosing_ellipse(points: np.ndarray, tol: float = 1e-3,
     if sv[1] <= 1e-9 * sv[0]:
         return _segment(mean, q, vt[0], scale)
     c, shape = _khachiyan(q, tol, max_iter)
+    return _holding_every_point(q, c, shape, mean, scale)
+
+
+def _holding_every_point(q: np.ndarray, c: np.ndarray, shape: np.ndarray, mean: np.ndarray,
+                         scale: float) -> tuple[float, float, float, float, float]:
+    """(north, east, a, b, orientation) of the ellipse (x - c)^T E (x - c) <= 1 on the
+    normalised points q (x = (p - mean) / scale), scaled about c until it holds every point."""
     d = q - c
     worst = float(np.max(np.einsum("ij,jk,ik->i", d, shape, d)))
     if worst > 1.0:
@@ -66,14 +73,24 @@ def _segment(mean: np.ndarray, q: np.ndarray, direction: np.ndarray,
 
 
 def _khachiyan(q: np.ndarray, tol: float, max_iter: int) -> tuple[np.ndarray, np.ndarray]:
-    """Centre c and shape matrix E, (x - c)^T E (x - c) <= 1 + O(tol), of the MVEE of q (n x 2).
+    """Centre c and shape matrix E, (x - c)^T E (x - c) <= 1 + O(tol), of the MVEE of q (n x 2)."""
+    return _centre_and_shape(q, _khachiyan_weights(q, tol, max_iter, _initial_weights(q))[0])
+
+
+def _khachiyan_weights(q: np.ndarray, tol: float, max_iter: int, start: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Khachiyan's weights on the points q (n x 2), iterated from `start` (n weights summing
+    to 1) until optimal to a relative tolerance `tol` or for `max_iter` iterations, and
+    whether they are optimal to `tol`.
 
     Each iteration is a handful of small numpy calls, so their overhead is the cost: the
-    weighted points go to one buffer, the scalars are Python floats (the same arithmetic)."""
+    weighted points go to one buffer, the scalars are Python floats (the same arithmetic).
+    The iteration is affine invariant, so the weights of an earlier, slightly different point
+    set (the same samples of the same members, moved a little) are a good `start`: they are
+    optimal already, or nearly (a warm start, `enclose_ellipses_warm`)."""
     n, dim = q.shape
     lifted = np.hstack([q, np.ones((n, 1))])               # points lifted to (x, 1)
     weighted = np.empty_like(lifted)
-    u = _initial_weights(q)
+    u = start.copy()
     column = u[:, None]
     m = dim + 1.0
     for _ in range(max_iter):
@@ -86,7 +103,7 @@ def _khachiyan(q: np.ndarray, tol: float, max_iter: int) -> tuple[np.ndarray, np
         gj, gk, uk = float(g[j]), float(g[k]), float(u[k])
         up, down = gj / m - 1.0, 1.0 - gk / m
         if max(up, down) <= tol:
-            break
+            return u, True
         if up >= down:                                     # Khachiyan step toward point j
             step = (gj - m) / (m * (gj - 1.0))
             u *= 1.0 - step
@@ -98,9 +115,14 @@ def _khachiyan(q: np.ndarray, tol: float, max_iter: int) -> tuple[np.ndarray, np
             u *= 1.0 + step
             u[k] -= step
             u[k] = max(u[k], 0.0)
+    return u, False
+
+
+def _centre_and_shape(q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centre c and shape matrix E of the ellipse Khachiyan's weights u on q (n x 2) give."""
     c = u @ q
     cov = (q * u[:, None]).T @ q - np.outer(c, c)
-    return c, np.linalg.inv(cov) / dim
+    return c, np.linalg.inv(cov) / q.shape[1]
 
 
 def _initial_weights(q: np.ndarray) -> np.ndarray:
@@ -220,6 +242,98 @@ def enclose_ellipses(members: list[EllipseObstacle], samples: int = 48, tol: flo
     return EllipseObstacle(min(ob.id for ob in members), n, e, a * grow, merged.b * grow, phi,
                            float(np.mean([ob.vn for ob in members])),
                            float(np.mean([ob.ve for ob in members])), 0.0)
+
+
+class WarmEnclosure(NamedTuple):
+    """An enclosure of ellipses (`enclose_ellipses_warm`), the Khachiyan weights it came
+    from, one per boundary sample of each member in order, and a bound on each member's
+    farthest level-radius in it (`_reaches`, <= 1), both None when it came another way; and
+    whether the weights were optimal to the tolerance (else the enclosure, which holds every
+    member all the same, may be looser than a converged one: iterate on from `weights`)."""
+
+    ellipse: EllipseObstacle
+    weights: Optional[np.ndarray]
+    reaches: Optional[np.ndarray]
+    converged: bool = True
+
+
+def enclose_ellipses_warm(members: tuple[EllipseObstacle, ...], samples: int = 48, tol: float = 1e-3,
+                          start: Optional[np.ndarray] = None, max_iter: int = 5000) -> WarmEnclosure:
+    """`enclose_ellipses` (Section 2.3) warm-started, with the same guarantee: every member
+    lies entirely inside.
+
+    The MVEE of the members' boundary samples is iterated from `start`, the weights an
+    earlier call returned for the same members in the same order (they moved a little since:
+    a few iterations, often none, instead of some hundreds), else from the usual start, for at
+    most `max_iter` iterations (`converged` says whether that reached `tol`). Then
+    scaled until the bound on each member's farthest point (`_reaches`, the bound of `_reach`
+    for all members at once) is inside. Members without area (a or b zero) go the plain way
+    (`enclose_ellipses`, no weights). Velocity: the members' mean; turn rate zero.
+    """
+    if len(members) == 1:
+        return WarmEnclosure(members[0], None, None)
+    if not all(ob.a > 0.0 and ob.b > 0.0 for ob in members):
+        return WarmEnclosure(enclose_ellipses(list(members), samples, tol), None, None)
+    pts = _stacked_boundary_points(members, samples)
+    if not np.all(np.isfinite(pts)):
+        raise ValueError("non-finite member")
+    mean = pts.mean(axis=0)
+    q = pts - mean
+    scale = float(np.max(np.abs(q)))
+    q = q / scale
+    if start is None or len(start) != len(q):
+        start = _initial_weights(q)
+    u, converged = _khachiyan_weights(q, tol, max_iter, start)
+    c, shape = _centre_and_shape(q, u)
+    n, e, a, b, phi = _holding_every_point(q, c, shape, mean, scale)
+    merged = EllipseObstacle(0, n, e, a, max(b, 1e-9 * a), phi)
+    reaches = _reaches(members, merged)
+    grow = max(1.0, float(np.max(reaches)))
+    ellipse = EllipseObstacle(min(ob.id for ob in members), n, e, a * grow, merged.b * grow, phi,
+                              sum(ob.vn for ob in members) / len(members),
+                              sum(ob.ve for ob in members) / len(members), 0.0)
+    return WarmEnclosure(ellipse, u, reaches / grow, converged)
+
+
+def _unit_circle(samples: int) -> np.ndarray:
+    """(2, samples) cosines and sines of `samples` angles evenly spaced from 0 (`boundary_points`)."""
+    th = np.linspace(0.0, 2.0 * math.pi, samples, endpoint=False)
+    return np.vstack([np.cos(th), np.sin(th)])
+
+
+def _frames_of(members: tuple[EllipseObstacle, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """Centres (k x 2) and matrices L (k x 2 x 2) of `_frame` for every member at once."""
+    k = len(members)
+    centres = np.empty((k, 2))
+    frames = np.empty((k, 2, 2))
+    for i, ob in enumerate(members):
+        c, s = math.cos(ob.orientation), math.sin(ob.orientation)
+        centres[i] = ob.north, ob.east
+        frames[i] = (c * ob.a, -s * ob.b), (s * ob.a, c * ob.b)
+    return centres, frames
+
+
+def _stacked_boundary_points(members: tuple[EllipseObstacle, ...], samples: int) -> np.ndarray:
+    """`boundary_points` of every member, stacked in member order ((k * samples) x 2)."""
+    centres, frames = _frames_of(members)
+    pts = centres[:, :, None] + frames @ _unit_circle(samples)
+    return pts.transpose(0, 2, 1).reshape(-1, 2)
+
+
+def _reaches(members: tuple[EllipseObstacle, ...], ref: EllipseObstacle, samples: int = 360) -> np.ndarray:
+    """`_reach` of every member in `ref`'s unit frame at once: upper bounds on each member's
+    farthest level-radius (<= 1: that member lies inside `ref`).
+
+    The sampled maximum of |c + M w(theta)| plus |M|_2 * pi / samples, as in `_reach`: the
+    boundary point moves at most |M|_2 per radian."""
+    c_ref, l_ref = _frame(ref)
+    inv = np.linalg.inv(l_ref)
+    centres, frames = _frames_of(members)
+    offsets = (centres - c_ref) @ inv.T                     # member centres in ref's frame
+    maps = inv @ frames                                      # member shapes in ref's frame
+    pts = offsets[:, :, None] + maps @ _unit_circle(samples)
+    farthest = np.max(np.hypot(pts[:, 0], pts[:, 1]), axis=1)
+    return farthest + np.linalg.norm(maps, 2, axis=(1, 2)) * math.pi / samples
 
 
 def touching_groups(obs: list[EllipseObstacle], margin: float = 0.0,

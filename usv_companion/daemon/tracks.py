@@ -16,7 +16,7 @@ from typing import Hashable, Iterable, Optional
 
 from usv_companion.core.association import greedy_gated_match, too_round_to_orient
 from usv_companion.core.enclosing import touching_groups, wrap_half_turn
-from usv_companion.core.merging import EnclosureCache
+from usv_companion.core.group_enclosures import GroupEnclosures
 from usv_companion.core.types import EllipseObstacle
 
 #: A keyed report agrees with its track (see `reports_agree`) if it lies within
@@ -130,13 +130,13 @@ class ObstacleTracks:
         # `active`'s memory: its last answer, given again while the extrapolated tracks are
         # exactly equal (static or unchanged tracks); pair tests while the ellipses involved
         # are, pair outcomes while the pair moved less than its clearance (`touching_groups`);
-        # each group's enclosure while the group moves nearly rigidly (`EnclosureCache`)
+        # each group's enclosure, carried along or computed anew warm (`GroupEnclosures`)
         self._pairs: dict = {}
         self._clearances: dict = {}
         self._last_obs: Optional[list[EllipseObstacle]] = None
         self._last_out: list[EllipseObstacle] = []
         self._last_merged = 0
-        self._enclosures = EnclosureCache(merge_tolerance_m)
+        self._enclosures = GroupEnclosures(merge_tolerance_m)
 
     def __len__(self) -> int:
         return len(self._tracks)
@@ -232,10 +232,11 @@ class ObstacleTracks:
         two or more obstacles collide or are in close contact to each other, they can be
         approximated as a single obstacle and enclosed by a larger ellipse"). It takes the
         smallest member id (stable while the group lasts), the members' mean velocity and zero
-        turn rate. Sorted by id. The enclosure is carried along from an earlier step while its
-        group moves nearly rigidly (`core.merging.EnclosureCache`): it always holds every
-        member, and each semi-axis may be up to `merge_tolerance_m` larger than that of the
-        enclosure it was carried from (so about that much larger than a fresh one).
+        turn rate. Sorted by id. The enclosure is carried along from the one last computed for
+        its group while that grows each semi-axis by at most `merge_tolerance_m` (so it is
+        about that much larger than a fresh one at most), else computed anew, warm-started
+        from the last (`core.group_enclosures.GroupEnclosures`); either way it holds every
+        member entirely.
         """
         obs = self.extrapolated(t)
         if obs == self._last_obs:                   # the same tracks at the same place: same answer
