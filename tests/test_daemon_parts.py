@@ -172,3 +172,22 @@ def test_a_renamed_parameter_is_read_under_either_name():
     assert asked == {"RC1_MIN", "SYSID_MYGCS", "MAV_GCS_SYSID"}
     assert hs.on_param_value("RC1_MIN", 1100.0) is None
     assert hs.on_param_value("MAV_GCS_SYSID", 250.0) == {"RC1_MIN": 1100.0, "SYSID_MYGCS": 250.0}
+
+
+def test_reporter_says_once_when_the_collision_shield_takes_over(mission):
+    """A resting vessel, an ellipse closing abeam at 0.5 m/s: the shield takes over on the
+    first step (one STATUSTEXT warning, one event record) and stays on for the next."""
+    from usv_companion.core.types import EllipseObstacle
+    log = DecisionLog()
+    rep = Reporter(log, catch_radius_m=0.5, inflation_m=0.0, step_every=100, named_values_hz=0.0)
+    cs = ControlStep(mission, Counter())
+    target = TargetState(20.0, 0.0)
+    said = []
+    for k in (1, 2):
+        t = 0.02 * k
+        ob = EllipseObstacle(3, 0.0, -0.9 + 0.5 * t, 0.6, 0.4, 0.0, 0.0, 0.5)
+        res = cs.step(t, Pose(0, 0, 0), target, [ob])
+        assert res.status.mode == "shield"
+        said += [o.msg.text for o in rep.after_step(t, Pose(0, 0, 0), res.status, res.command, target, [ob], k)]
+    assert [s for s in said if "shield" in s] == ["USV collision shield: escaping a moving obstacle"]
+    assert [r["event"] for r in log.pending if r["type"] == "event"] == ["shield"]

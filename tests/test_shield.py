@@ -4,6 +4,8 @@ over, and the campaign scene it was built against."""
 import dataclasses
 import math
 
+import pytest
+
 from usv_companion.campaign.generate import draw_scene
 from usv_companion.config import load_scenario
 from usv_companion.core.geometry import signed_distance
@@ -113,3 +115,14 @@ def test_a_crosser_reaching_a_slow_boat_is_escaped(tmp_path):
     clear = simulate(scenario, keep_log=False).metrics
     assert clear["caught"] and not clear["collided"] and clear["clearance_m"] > 0.05
     assert clear["shield_fraction"] > 0.0
+
+
+def test_lagging_propellers_reach_less_far():
+    """With a thruster time constant the rollout starts from the wrench acting now: full
+    ahead from rest gets less far in 1 s than with propellers that take the command at once,
+    and from full ahead already acting it gets as far."""
+    wall = [EllipseObstacle(5, 2.0, 0.0, 0.1, 2.0)]                   # across the bow, 1.9 m off
+    prompt = shield().clearance(AT_REST, (2.2, 2.2), wall, 1.0)
+    lagging = shield(time_constant_s=0.5)
+    assert lagging.clearance(AT_REST, (2.2, 2.2), wall, 1.0, (0.0, 0.0)) > prompt + 0.1
+    assert lagging.clearance(AT_REST, (2.2, 2.2), wall, 1.0, (4.4, 0.0)) == pytest.approx(prompt)

@@ -47,7 +47,7 @@ class Pilot:
         p = config.planner
         self.shield = (CollisionShield(v.model, v.separation_m, v.max_forward_n, v.max_reverse_n,
                                        p.inflation_m + p.shield_margin_m, p.shield_check_s,
-                                       p.shield_escape_s)
+                                       p.shield_escape_s, time_constant_s=v.thruster_time_constant_s)
                        if p.shield and not p.paper_mode else None)
 
     def step(self, t: float, pose: Pose, target: Optional[TargetState],
@@ -93,7 +93,8 @@ class Pilot:
                          self.controller.surge_reserve(yaw, vx, Fw))
         port, starboard = alloc.port_n, alloc.starboard_n
         self._saturated = alloc.saturated
-        escape = self.shield.guard(est, (port, starboard), obstacles) if self.shield is not None else None
+        escape = (self.shield.guard(est, (port, starboard), obstacles, self._applied)
+                  if self.shield is not None else None)
         if escape is not None:          # the integrators do not wind up on thrust not asked for
             port, starboard = escape
             self._saturated = True

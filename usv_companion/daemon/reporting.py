@@ -1,5 +1,5 @@
-"""What the daemon tells people: STATUSTEXT on planner switches, a catch and entering an
-inflated ellipse; NAMED_VALUE_FLOAT telemetry; the decision log's step records.
+"""What the daemon tells people: STATUSTEXT on planner switches, a catch, entering an
+inflated ellipse and the collision shield taking over; NAMED_VALUE_FLOAT telemetry; the decision log's step records.
 
 Sans I/O: `after_step(...)` returns the messages of one control step and adds its records.
 """
@@ -30,12 +30,14 @@ class Reporter:
         self.caught_t: Optional[float] = None
         self._inside: set[int] = set()
         self._last_named_t = -math.inf
+        self._shielded = False
 
     def restart(self) -> None:
         """The autopilot restarted (a new run): a catch is news again."""
         self.caught_t = None
         self._inside = set()
         self._last_named_t = -math.inf
+        self._shielded = False
 
     def after_step(self, t: float, pose, status: Status, cmd: ThrustCommand, target, obstacles,
                    steps: int) -> list[Outgoing]:
@@ -56,6 +58,11 @@ class Reporter:
             out.append(text(d.MAV_SEVERITY_WARNING, f"USV inside obstacle {oid}: steering out"))
             self.records.add("event", t=t, event="inside", obstacle_id=oid)
         self._inside = inside
+        shielded = status.mode == "shield"
+        if shielded and not self._shielded:
+            out.append(text(d.MAV_SEVERITY_WARNING, "USV collision shield: escaping a moving obstacle"))
+            self.records.add("event", t=t, event="shield")
+        self._shielded = shielded
         if steps % self.step_every == 0:
             self.records.add("step", t=t, north=pose.north, east=pose.east, yaw=pose.yaw,
                              vx=status.estimate[3], vy=status.estimate[4], omega=status.estimate[5],
