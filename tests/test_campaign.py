@@ -194,9 +194,13 @@ def _ci_metrics(results):
     return ms
 
 
-#: What the CI campaign still shows (issue 9's flicker figure not reached): one scene that flickers.
+#: What the CI campaign still shows (issue 9's flicker figure not reached): two scenes that flicker.
+#: s11_00019: a crosser and a static obstacle alternate as the nearest blocker; s11_00049: a crosser
+#: on a curved course is released when its straight-line prediction misses the way to the target,
+#: the collision shield (rule 14) turns the boat away from it and the planner takes it up again
+#: (without the shield the boat passes it at 2 mm, with it at 18 cm).
 KNOWN_COLLISIONS: set[str] = set()
-KNOWN_FLICKER = {"s11_00019_crossing"}
+KNOWN_FLICKER = {"s11_00019_crossing", "s11_00049_crossing"}
 
 
 @pytest.mark.slow
@@ -219,8 +223,8 @@ def test_ci_campaign_has_no_collision(ci_campaign):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="issue 9 not reached: s11_00019_crossing flickers (a crosser and a static "
-                                       "obstacle alternate as the nearest blocker)")
+@pytest.mark.xfail(strict=True, reason="issue 9 not reached: s11_00019_crossing and s11_00049_crossing "
+                                       "flicker (KNOWN_FLICKER)")
 def test_ci_campaign_has_no_flicker(ci_campaign):
     """Issue 9's second figure on the CI campaign: no plan flicker."""
     ms = _ci_metrics(ci_campaign[1])

@@ -6,6 +6,8 @@
 position and velocity (None: idle, zero thrust), `obstacles` the ellipses known at t
 (uninflated; a sequence or an ObstacleSet). No I/O, no clock. Non-finite inputs and time going
 backwards raise ValueError before any state changes; the same t again returns the last answer.
+In safe mode the allocated propeller pair passes the collision shield (`shield.py`, rule 14 of
+docs/planner.md) before it is sent.
 """
 
 from __future__ import annotations
