@@ -1,6 +1,7 @@
 """The daemon's parts one by one, without sockets: autopilot state, handshake, control step,
 reporting, peer lock, profiles; and that a bug in a handler surfaces instead of being counted."""
 
+import dataclasses
 import math
 from collections import Counter
 
@@ -18,7 +19,7 @@ from usv_companion.daemon.handshake import PARAM_TIMEOUT_S, Handshake
 from usv_companion.daemon.outputs import PROFILE_CLASSES
 from usv_companion.config.profiles import PROFILE_MODES, PROFILES
 from usv_companion.daemon.records import DecisionLog
-from usv_companion.daemon.reporting import Reporter
+from usv_companion.daemon.reporting import SHIELD_QUIET_S, Reporter
 from usv_companion.mavlink import dialect as d
 
 
@@ -174,9 +175,10 @@ def test_a_renamed_parameter_is_read_under_either_name():
     assert hs.on_param_value("MAV_GCS_SYSID", 250.0) == {"RC1_MIN": 1100.0, "SYSID_MYGCS": 250.0}
 
 
-def test_reporter_says_once_when_the_collision_shield_takes_over(mission):
+def test_reporter_says_when_the_collision_shield_takes_over_and_records_each_time(mission):
     """A resting vessel, an ellipse closing abeam at 0.5 m/s: the shield takes over on the
-    first step (one STATUSTEXT warning, one event record) and stays on for the next."""
+    first step (one STATUSTEXT warning, one event record) and stays on for the next; taken over
+    again it is recorded each time and said again only after the quiet time."""
     from usv_companion.core.types import EllipseObstacle
     log = DecisionLog()
     rep = Reporter(log, catch_radius_m=0.5, inflation_m=0.0, step_every=100, named_values_hz=0.0)
@@ -191,3 +193,9 @@ def test_reporter_says_once_when_the_collision_shield_takes_over(mission):
         said += [o.msg.text for o in rep.after_step(t, Pose(0, 0, 0), res.status, res.command, target, [ob], k)]
     assert [s for s in said if "shield" in s] == ["USV collision shield: escaping a moving obstacle"]
     assert [r["event"] for r in log.pending if r["type"] == "event"] == ["shield"]
+    # let go and taken over again: each engagement is recorded, said again only after SHIELD_QUIET_S
+    for t, mode in ((1.0, "target"), (2.0, "shield"), (3.0, "target"), (0.04 + SHIELD_QUIET_S, "shield")):
+        st = dataclasses.replace(res.status, t=t, mode=mode, switched=False)
+        said += [o.msg.text for o in rep.after_step(t, Pose(0, 0, 0), st, res.command, target, [ob], 3)]
+    assert len([s for s in said if "shield" in s]) == 2
+    assert [r["t"] for r in log.pending if r["type"] == "event"] == [0.02, 2.0, 0.04 + SHIELD_QUIET_S]

@@ -1,5 +1,6 @@
 """What the daemon tells people: STATUSTEXT on planner switches, a catch, entering an
-inflated ellipse and the collision shield taking over; NAMED_VALUE_FLOAT telemetry; the decision log's step records.
+inflated ellipse and the collision shield taking over (at most every `SHIELD_QUIET_S`; each
+engagement is a decision-log event); NAMED_VALUE_FLOAT telemetry; the decision log's step records.
 
 Sans I/O: `after_step(...)` returns the messages of one control step and adds its records.
 """
@@ -16,6 +17,9 @@ from ..mavlink.messages import statustext
 from .outputs import Outgoing
 from .records import DecisionLog
 
+#: the shield may engage and let go several times in a second: it is said no more often than this
+SHIELD_QUIET_S = 5.0
+
 
 def text(severity: int, s: str) -> Outgoing:
     return Outgoing(statustext(severity, s))
@@ -31,6 +35,7 @@ class Reporter:
         self._inside: set[int] = set()
         self._last_named_t = -math.inf
         self._shielded = False
+        self._shield_said_t = -math.inf
 
     def restart(self) -> None:
         """The autopilot restarted (a new run): a catch is news again."""
@@ -38,6 +43,7 @@ class Reporter:
         self._inside = set()
         self._last_named_t = -math.inf
         self._shielded = False
+        self._shield_said_t = -math.inf
 
     def after_step(self, t: float, pose, status: Status, cmd: ThrustCommand, target, obstacles,
                    steps: int) -> list[Outgoing]:
@@ -60,7 +66,9 @@ class Reporter:
         self._inside = inside
         shielded = status.mode == "shield"
         if shielded and not self._shielded:
-            out.append(text(d.MAV_SEVERITY_WARNING, "USV collision shield: escaping a moving obstacle"))
+            if t - self._shield_said_t >= SHIELD_QUIET_S:
+                self._shield_said_t = t
+                out.append(text(d.MAV_SEVERITY_WARNING, "USV collision shield: escaping a moving obstacle"))
             self.records.add("event", t=t, event="shield")
         self._shielded = shielded
         if steps % self.step_every == 0:
