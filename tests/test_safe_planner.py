@@ -263,6 +263,35 @@ def test_a_limit_cycle_stalled_in_a_cusp_is_reversed(tmp_path):
     assert any(a[0] == b[0] is not None and a[1] != b[1] for a, b in zip(plans, plans[1:]))
 
 
+def test_two_cycles_that_block_in_turn_wait_longer_each_time(tmp_path):
+    """A campaign scene (seed 1, scene 454, realistic; generated, not stored): a moving
+    obstacle and a static one block the way in turn, and with a fixed dwell
+    (`dwell_doublings: 0`) the plan goes back and forth between their cycles every second,
+    four times (flicker). With the dwell doubling at each switch between the same two cycles it
+    switches between them fewer times, at growing intervals, and the vessel is still caught
+    clear."""
+    name, _ = draw_scene(1, 454, "realistic", tmp_path, k=75)
+    scenario = load_scenario(tmp_path / name)
+    planner = scenario.pilot.planner
+    assert planner.dwell_doublings == 3 and planner.dwell_s == 1.0
+    fixed = dataclasses.replace(scenario, pilot=dataclasses.replace(
+        scenario.pilot, planner=dataclasses.replace(planner, dwell_doublings=0)))
+
+    def pair_switches(metrics):
+        ids = [p["obstacle_id"] for p in metrics["trajectories"]]
+        steps = [frozenset(s) for s in zip(ids, ids[1:]) if None not in s]
+        return max((steps.count(s), s) for s in steps), metrics["trajectories"]
+
+    (n_fixed, pair), plans = pair_switches(simulate(fixed, keep_log=False).metrics)
+    assert n_fixed >= 4
+    times = [b["t_start_s"] for a, b in zip(plans, plans[1:]) if {a["obstacle_id"], b["obstacle_id"]} == pair]
+    assert max(b - a for a, b in zip(times, times[1:])) < 1.5      # back and forth at the fixed dwell
+    doubled = simulate(scenario, keep_log=False).metrics
+    (n_doubled, _), plans = pair_switches(doubled)
+    assert n_doubled <= 3 and n_doubled < n_fixed
+    assert doubled["caught"] and not doubled["collided"] and doubled["clearance_m"] > 0.05
+
+
 def test_a_slow_boat_keeps_surge_thrust_while_it_turns(tmp_path):
     """A campaign scene (seed 1, scene 1705, crossing; generated, not stored): four moving
     obstacles, one turning. With the yaw moment's priority alone (`surge_reserve: 0`) the

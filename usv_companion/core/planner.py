@@ -46,7 +46,9 @@ Hysteresis, so that pose noise does not make the plan flicker (docs/paper-notes.
 - the current obstacle is released as soon as the LOS misses it;
 - the obstacle just released re-engages only on an ellipse shrunk by `reengage_shrink`;
 - switches are at least `dwell_s` apart, unless a blocking entry is nearer than
-  `urgent_distance_m` (or the braking distance, above);
+  `urgent_distance_m` (or the braking distance, above); in safe mode the dwell between the
+  same two limit cycles doubles with each switch between them (`dwell_doublings`, reset when
+  the way to the target is clear);
 - a new obstacle replaces the current one only if its entry is nearer by `switch_margin_m`;
 - the rotation sign is fixed at the switch: sigma = sign(u0 x du), the cross product of the
   vessel's offset from the centre and the LOS direction in the ellipse's normalised frame.
@@ -91,6 +93,8 @@ class PlannerConfig:
     speed_cap_mps: float = 1.2         # desired-speed cap, direction kept (docs/paper-notes.md, 2.4)
     inflation_m: float = 0.0           # added to both semi-axes (hull half-length + margin)
     dwell_s: float = 1.0
+    dwell_doublings: int = 3           # safe mode: the dwell between two limit cycles doubles
+                                       # with each switch between them, this often at most
     reengage_shrink: float = 0.95
     switch_margin_m: float = 0.25
     urgent_distance_m: float = 0.0
@@ -133,6 +137,7 @@ class Planner:
         self._blend: tuple[QuinticBlend, QuinticBlend] | None = None
         self._last_switch_t = -math.inf
         self._released_id: Optional[int] = None
+        self._pair_switches: dict[frozenset, int] = {}   # safe mode: switches between two cycles
         self._guarded: list[tuple[EllipseObstacle, bool]] = []     # paper mode's filter
         self._guard_t = 0.0
         cap = config.speed_cap_mps
@@ -330,7 +335,7 @@ class Planner:
         if want is not None:
             urgent = (want is best_ob and best_entry < (self.urgent_m if self.safe else cfg.urgent_distance_m)
                       and not (self.safe and best_ob.id == self._released_id))
-            if t - self._last_switch_t >= cfg.dwell_s or urgent:
+            if t - self._last_switch_t >= self._dwell(want) or urgent:
                 obstacle = None if want == "target" else want
                 self._switch(t, north, east, vel, target, obstacle, best_dir if obstacle is not None else None)
                 self._watch(t, north, east, near + ([cur_ob] if cur_ob is not None and not self.safe else []),
@@ -343,6 +348,18 @@ class Planner:
             self._refresh_target(t, target)
         self._watch(t, north, east, near, cur_ob)
         return False
+
+    def _dwell(self, want) -> float:
+        """The time a switch to `want` waits since the last switch: `dwell_s`, doubled for each
+        switch already made between the same two limit cycles since the last target plan, at
+        most `dwell_doublings` times (safe mode; 1, 2, 4, 8 s by default), so that two
+        obstacles that block the way in turn are not taken up again at every dwell
+        (docs/planner.md, rule 5). The first switch between two cycles waits `dwell_s`."""
+        dwell = self.config.dwell_s
+        if not self.safe or want == "target" or self.plan is None or self.plan.obstacle_id is None:
+            return dwell
+        done = self._pair_switches.get(frozenset((self.plan.obstacle_id, want.id)), 0)
+        return dwell * 2.0 ** min(done, self.config.dwell_doublings)
 
     def _scan_safe(self, t, north, east, target, obstacles):
         """(blocking (planning ellipse, entry m, relative direction) triples, the current
@@ -488,6 +505,12 @@ class Planner:
             d_prev, r_prev, q_prev = vel, (0.0, 0.0), (0.0, 0.0)
         if self.plan is not None and self.plan.obstacle_id is not None:
             self._released_id = self.plan.obstacle_id
+        left = self.plan.obstacle_id if self.plan is not None else None
+        if ob is None:
+            self._pair_switches.clear()      # the way to the target was clear: a new encounter
+        elif left is not None and left != ob.id:
+            pair = frozenset((left, ob.id))
+            self._pair_switches[pair] = self._pair_switches.get(pair, 0) + 1
         if ob is None:
             self._field = TargetField(target, t, QuinticRamp.from_final(t, cfg.transition_s, cfg.target_gain))
             self.plan = Plan("target", None, None, t)
