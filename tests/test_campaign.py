@@ -195,7 +195,8 @@ def _ci_metrics(results):
 
 
 #: What the CI campaign still shows (issue 9's flicker figure not reached): two scenes that flicker.
-#: s11_00019: a crosser and a static obstacle alternate as the nearest blocker; s11_00049: a crosser
+#: s11_00019: two spinning crossers (1 and 2) block the way in turn for 35 s, several seconds apart,
+#: so the dwell that doubles between two cycles (rule 5) does not hold them apart; s11_00049: a crosser
 #: on a curved course is released when its straight-line prediction misses the way to the target,
 #: the collision shield (rule 14) turns the boat away from it and the planner takes it up again
 #: (without the shield the boat passes it at 2 mm, with it at 18 cm).
