@@ -292,6 +292,30 @@ def test_two_cycles_that_block_in_turn_wait_longer_each_time(tmp_path):
     assert doubled["caught"] and not doubled["collided"] and doubled["clearance_m"] > 0.05
 
 
+def test_an_obstacle_released_again_waits_longer_each_time(tmp_path):
+    """A campaign scene (seed 1, scene 553, crossing; generated, not stored): a spinning
+    crosser is released when the way to the target clears it, and the vessel's turn to the
+    target brings it back into the way. With a fixed dwell it is released and taken up again
+    twice (five switches between its cycle and the target plan); with the dwell before a
+    repeated release doubled, the vessel stays on the cycle until the crosser is clear, and is
+    caught sooner and further from it."""
+    name, _ = draw_scene(1, 553, "crossing", tmp_path, k=92)
+    scenario = load_scenario(tmp_path / name)
+    planner = scenario.pilot.planner
+    fixed = dataclasses.replace(scenario, pilot=dataclasses.replace(
+        scenario.pilot, planner=dataclasses.replace(planner, dwell_doublings=0)))
+    before = simulate(fixed, keep_log=False).metrics
+    after = simulate(scenario, keep_log=False).metrics
+
+    def releases(metrics):
+        plans = metrics["trajectories"]
+        return sum(a["obstacle_id"] is not None and b["kind"] == "target" for a, b in zip(plans, plans[1:]))
+
+    assert releases(before) == 3 and releases(after) < releases(before)
+    assert after["caught"] and not after["collided"]
+    assert after["catch_time_s"] < before["catch_time_s"] and after["clearance_m"] > before["clearance_m"]
+
+
 def test_a_slow_boat_keeps_surge_thrust_while_it_turns(tmp_path):
     """A campaign scene (seed 1, scene 1705, crossing; generated, not stored): four moving
     obstacles, one turning. With the yaw moment's priority alone (`surge_reserve: 0`) the

@@ -170,8 +170,9 @@ PLANNER = Record(PlannerConfig, {
     "hull_margin_m": Num("[0, 100]", "m", "alternative to `inflation_m`: inflation = hull length / 2 + this",
                          None),
     "dwell_s": Num("[0, 3600]", "s", "minimum time between switches"),
-    "dwell_doublings": Int("[0, 10]", "safe mode: the dwell between the same two limit cycles doubles "
-                           "with each switch between them, this many times at most (0: a fixed dwell)"),
+    "dwell_doublings": Int("[0, 10]", "safe mode: the dwell between the same two limit cycles, and before "
+                           "releasing an obstacle released before, doubles with each such switch, this "
+                           "many times at most (0: a fixed dwell)"),
     "reengage_shrink": Num("[0.1, 1]", "", "a just-released ellipse re-engages only at this scale"),
     "switch_margin_m": Num("[0, 100]", "m", "a new obstacle must be this much nearer along the line of sight"),
     "urgent_distance_m": Num("[0, 1000]", "m", "a blocking entry nearer than this ignores the dwell"),

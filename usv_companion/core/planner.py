@@ -48,7 +48,8 @@ Hysteresis, so that pose noise does not make the plan flicker (docs/paper-notes.
 - switches are at least `dwell_s` apart, unless a blocking entry is nearer than
   `urgent_distance_m` (or the braking distance, above); in safe mode the dwell between the
   same two limit cycles doubles with each switch between them (`dwell_doublings`, reset when
-  the way to the target is clear);
+  the way to the target is clear), and so does the dwell before releasing an obstacle already
+  released in the same encounter;
 - a new obstacle replaces the current one only if its entry is nearer by `switch_margin_m`;
 - the rotation sign is fixed at the switch: sigma = sign(u0 x du), the cross product of the
   vessel's offset from the centre and the LOS direction in the ellipse's normalised frame.
@@ -138,6 +139,7 @@ class Planner:
         self._last_switch_t = -math.inf
         self._released_id: Optional[int] = None
         self._pair_switches: dict[frozenset, int] = {}   # safe mode: switches between two cycles
+        self._releases: dict[int, int] = {}   # safe mode: releases of each obstacle to the target
         self._guarded: list[tuple[EllipseObstacle, bool]] = []     # paper mode's filter
         self._guard_t = 0.0
         cap = config.speed_cap_mps
@@ -351,14 +353,20 @@ class Planner:
 
     def _dwell(self, want) -> float:
         """The time a switch to `want` waits since the last switch: `dwell_s`, doubled for each
-        switch already made between the same two limit cycles since the last target plan, at
-        most `dwell_doublings` times (safe mode; 1, 2, 4, 8 s by default), so that two
-        obstacles that block the way in turn are not taken up again at every dwell
-        (docs/planner.md, rule 5). The first switch between two cycles waits `dwell_s`."""
+        switch already made between the same two limit cycles since the last target plan, or,
+        for a release to the target, for each release of the same obstacle in this encounter,
+        at most `dwell_doublings` times (safe mode; 1, 2, 4, 8 s by default). So two obstacles
+        that block the way in turn are not taken up again at every dwell, nor one that the
+        vessel's turn to the target brings back into the way (docs/planner.md, rule 5). The
+        first such switch waits `dwell_s`; taking up an obstacle is never delayed beyond it.
+        An encounter ends once the target plan has held for the longest dwell."""
         dwell = self.config.dwell_s
-        if not self.safe or want == "target" or self.plan is None or self.plan.obstacle_id is None:
+        if not self.safe or self.plan is None or self.plan.obstacle_id is None:
             return dwell
-        done = self._pair_switches.get(frozenset((self.plan.obstacle_id, want.id)), 0)
+        if want == "target":
+            done = self._releases.get(self.plan.obstacle_id, 0)
+        else:
+            done = self._pair_switches.get(frozenset((self.plan.obstacle_id, want.id)), 0)
         return dwell * 2.0 ** min(done, self.config.dwell_doublings)
 
     def _scan_safe(self, t, north, east, target, obstacles):
@@ -508,6 +516,11 @@ class Planner:
         left = self.plan.obstacle_id if self.plan is not None else None
         if ob is None:
             self._pair_switches.clear()      # the way to the target was clear: a new encounter
+            if left is not None:
+                self._releases[left] = self._releases.get(left, 0) + 1
+        elif self.plan is not None and self.plan.kind == "target" and \
+                t - self.plan.t_start >= cfg.dwell_s * 2.0 ** cfg.dwell_doublings:
+            self._releases.clear()           # clear for the longest dwell: a new encounter
         elif left is not None and left != ob.id:
             pair = frozenset((left, ob.id))
             self._pair_switches[pair] = self._pair_switches.get(pair, 0) + 1
