@@ -94,8 +94,8 @@ class PlannerConfig:
     speed_cap_mps: float = 1.2         # desired-speed cap, direction kept (docs/paper-notes.md, 2.4)
     inflation_m: float = 0.0           # added to both semi-axes (hull half-length + margin)
     dwell_s: float = 1.0
-    dwell_doublings: int = 3           # safe mode: the dwell between two limit cycles doubles
-                                       # with each switch between them, this often at most
+    dwell_doublings: int = 3           # safe mode: the dwell between two limit cycles, and
+                                       # before a repeated release, doubles this often at most
     reengage_shrink: float = 0.95
     switch_margin_m: float = 0.25
     urgent_distance_m: float = 0.0
@@ -358,8 +358,8 @@ class Planner:
         at most `dwell_doublings` times (safe mode; 1, 2, 4, 8 s by default). So two obstacles
         that block the way in turn are not taken up again at every dwell, nor one that the
         vessel's turn to the target brings back into the way (docs/planner.md, rule 5). The
-        first such switch waits `dwell_s`; taking up an obstacle is never delayed beyond it.
-        An encounter ends once the target plan has held for the longest dwell."""
+        first such switch waits `dwell_s`, and so does every switch from the target plan to an
+        obstacle. An encounter ends once the target plan has held for the longest dwell."""
         dwell = self.config.dwell_s
         if not self.safe or self.plan is None or self.plan.obstacle_id is None:
             return dwell
