@@ -245,16 +245,22 @@ def test_the_filter_meets_every_watched_constraint_at_once():
     assert min(gn * vn + ge * ve - need for gn, ge, need, _ in rows) >= -1e-9
 
 
+def _scene_and_variant(tmp_path, index: int, family: str, k: int, **planner):
+    """A campaign scene of seed 1 (the k-th of its family), generated into tmp_path rather than
+    stored, and the same scene with the `planner` keys changed."""
+    name, _ = draw_scene(1, index, family, tmp_path, k=k)
+    scenario = load_scenario(tmp_path / name)
+    variant = dataclasses.replace(scenario, pilot=dataclasses.replace(
+        scenario.pilot, planner=dataclasses.replace(scenario.pilot.planner, **planner)))
+    return scenario, variant
+
+
 def test_a_limit_cycle_stalled_in_a_cusp_is_reversed(tmp_path):
     """A campaign scene (seed 1, scene 138, clutter; generated, not stored): on obstacle 5's
     cycle the vessel runs into the cusp it makes with obstacle 4, where the filter holds it
     still. Without the rule it stays there to the end of the run; with it the cycle is
     reversed after `stall_s` and the vessel goes round the other way to the target."""
-    name, _ = draw_scene(1, 138, "clutter", tmp_path, k=23)
-    scenario = load_scenario(tmp_path / name)
-    planner = scenario.pilot.planner
-    never = dataclasses.replace(scenario, pilot=dataclasses.replace(
-        scenario.pilot, planner=dataclasses.replace(planner, stall_s=0.0)))
+    scenario, never = _scene_and_variant(tmp_path, 138, "clutter", 23, stall_s=0.0)
     stuck = simulate(never, keep_log=False).metrics
     assert not stuck["caught"] and not stuck["collided"]
     freed = simulate(scenario, keep_log=False).metrics
@@ -270,12 +276,8 @@ def test_two_cycles_that_block_in_turn_wait_longer_each_time(tmp_path):
     four times (flicker). With the dwell doubling at each switch between the same two cycles it
     switches between them fewer times, at growing intervals, and the vessel is still caught
     clear."""
-    name, _ = draw_scene(1, 454, "realistic", tmp_path, k=75)
-    scenario = load_scenario(tmp_path / name)
-    planner = scenario.pilot.planner
-    assert planner.dwell_doublings == 3 and planner.dwell_s == 1.0
-    fixed = dataclasses.replace(scenario, pilot=dataclasses.replace(
-        scenario.pilot, planner=dataclasses.replace(planner, dwell_doublings=0)))
+    scenario, fixed = _scene_and_variant(tmp_path, 454, "realistic", 75, dwell_doublings=0)
+    assert scenario.pilot.planner.dwell_doublings == 3 and scenario.pilot.planner.dwell_s == 1.0
 
     def pair_switches(metrics):
         ids = [p["obstacle_id"] for p in metrics["trajectories"]]
@@ -299,11 +301,7 @@ def test_an_obstacle_released_again_waits_longer_each_time(tmp_path):
     twice (five switches between its cycle and the target plan); with the dwell before a
     repeated release doubled, the vessel stays on the cycle until the crosser is clear, and is
     caught sooner and further from it."""
-    name, _ = draw_scene(1, 553, "crossing", tmp_path, k=92)
-    scenario = load_scenario(tmp_path / name)
-    planner = scenario.pilot.planner
-    fixed = dataclasses.replace(scenario, pilot=dataclasses.replace(
-        scenario.pilot, planner=dataclasses.replace(planner, dwell_doublings=0)))
+    scenario, fixed = _scene_and_variant(tmp_path, 553, "crossing", 92, dwell_doublings=0)
     before = simulate(fixed, keep_log=False).metrics
     after = simulate(scenario, keep_log=False).metrics
 
