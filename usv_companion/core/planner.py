@@ -511,9 +511,9 @@ class Planner:
             d_prev, r_prev, q_prev = self.derivatives(north, east, t, vel)
         else:
             d_prev, r_prev, q_prev = vel, (0.0, 0.0), (0.0, 0.0)
-        if self.plan is not None and self.plan.obstacle_id is not None:
-            self._released_id = self.plan.obstacle_id
-        left = self.plan.obstacle_id if self.plan is not None else None
+        left = self.plan.obstacle_id if self.plan is not None else None    # the cycle left, if any
+        if left is not None:
+            self._released_id = left
         if ob is None:
             self._pair_switches.clear()      # the way to the target was clear: a new encounter
             if left is not None:
