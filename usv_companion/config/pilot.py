@@ -192,6 +192,8 @@ PLANNER = Record(PlannerConfig, {
     "merge_touching": Flag("safe mode: touching inflated ellipses are planned around as one"),
     "stall_s": Num("[0, 600]", "s", "safe mode: a limit cycle the safety filter has held the vessel "
                    "still on this long is reversed (0: never)"),
+    "sense_check": Flag("safe mode: the way round a moving obstacle is rolled out and taken the other way "
+                        "where it runs into another obstacle (docs/planner.md, rule 15)"),
     "shield": Flag("safe mode: a propeller command predicted to meet a moving obstacle is replaced by "
                    "the clearest escape (docs/planner.md, rule 14)"),
     "shield_check_s": Num("(0, 10]", "s", "safe mode: the shield checks the command held this long"),

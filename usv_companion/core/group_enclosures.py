@@ -170,8 +170,8 @@ def grown_axes(a: float, b: float, reach: float) -> tuple[float, float]:
     """Semi-axes (A, B) of an ellipse, same centre and orientation as the ellipse (a, b),
     that holds every point within `reach` of that ellipse (its Minkowski sum with a disk).
 
-    Not (a + reach, b + reach): that one misses the sum by up to about a quarter of `reach`
-    where the normal is oblique to long ellipses. By support functions, h(theta) =
+    Not (a + reach, b + reach): where the normal is oblique to a slender ellipse that one
+    misses the sum by much of `reach` (40 % of it for semi-axes 2 and 0.2 with a reach of 0.05). By support functions, h(theta) =
     sqrt(a^2 cos^2 + b^2 sin^2) for (a, b) and h + reach for the sum; Young's inequality
     (h + r)^2 <= (1 + e) h^2 + (1 + 1/e) r^2 for any e > 0 gives A^2 = (1 + e) a^2 + (1 + 1/e) r^2
     and B^2 likewise, with e = r / sqrt(a b) (each axis grows by about

@@ -67,10 +67,11 @@ from .fields import LimitCycleField, TargetField
 from .geometry import level, normalised, segment_entries, unit_disc_entry
 from .merging import Merger
 from .obstacles import ObstacleSet
-from .prediction import blocking_entry, rotation_sense
+from .prediction import blocking_entry, is_moving, rotation_sense
 from .ramps import QuinticBlend, QuinticRamp
 from .safety import BarrierFilter, braking_rate
 from .scan_cache import BlockingIndex, InflationCache, WatchIndex
+from .sense import clearer_sense, others_in_reach
 from .types import EllipseObstacle, TargetState
 from .vessel import Vessel
 
@@ -111,6 +112,8 @@ class PlannerConfig:
     merge_touching: bool = True        # safe mode: touching inflated ellipses planned as one
     stall_s: float = 5.0               # safe mode: a cycle the filter has stalled this long is
                                        # reversed (0: never)
+    sense_check: bool = True           # safe mode: the way round a moving obstacle is rolled out
+                                       # and reversed where it runs into another (rule 15)
     shield: bool = True                # safe mode: the collision shield checks each command
     shield_check_s: float = 1.0        # ... held this long, against the moving obstacles
     shield_escape_s: float = 2.0       # ... and scores its escapes over this horizon
@@ -170,6 +173,7 @@ class Planner:
         self._watching: Optional[WatchIndex] = None
         self._stalled_since: Optional[float] = None
         self._reversed = False           # a stalled cycle was reversed since the last target plan
+        self._hull: list[EllipseObstacle] = []   # safe mode: this step's hull-inflated obstacles
 
     @property
     def barrier_margin_m(self) -> float:
@@ -388,6 +392,7 @@ class Planner:
         current = self.plan.obstacle_id if self.plan is not None else None
         i = index.ids.get(current)
         cur_ob = planning[i].ellipse if i is not None else None
+        self._hull = hull
         hits = []
         tn, te = target.north, target.east
         for i in index.candidates(north, east, tn, te, cfg.speed_cap_mps <= 0.0 or cfg.horizon_s <= 0.0):
@@ -536,6 +541,8 @@ class Planner:
                 if self.safe and self._field is not None and isinstance(self._field, LimitCycleField) \
                         and _near(self._field.obstacle, ob, self.keep_sense_gap_m):
                     sigma = self._field.direction      # follow a cluster's boundary one way round
+                elif self.safe and cfg.sense_check and is_moving(ob):
+                    sigma = self._clearer_sense(north, east, target, ob, sigma)
             rate = self._cycle_rate(ob, sigma)
             gain = cfg.cycle_gain * rate / cfg.cycle_rate if self.safe else cfg.cycle_gain
             self._field = LimitCycleField(ob, t, QuinticRamp.from_final(t, cfg.transition_s, gain),
@@ -554,6 +561,22 @@ class Planner:
             self._blend = (QuinticBlend(t, t1, d_prev[0] - d_new[0], r_prev[0] - r_new[0]),
                            QuinticBlend(t, t1, d_prev[1] - d_new[1], r_prev[1] - r_new[1]))
         self._last_switch_t = t
+
+    def _clearer_sense(self, north: float, east: float, target: TargetState, ob: EllipseObstacle,
+                       sigma: int) -> int:
+        """Rule 15 (`sense.clearer_sense`): the sense `sigma` round the moving planning ellipse
+        `ob`, or the other one where the way round in `sigma` comes nearer than the clearance
+        to another hull-inflated obstacle and the other way keeps that much more. Each way is
+        run at the cycle's own tangential speed (`cycle_speed_fraction` of the cap) and at
+        half of it, and judged by the nearer of the two runs."""
+        cfg = self.config
+        cap = cfg.speed_cap_mps
+        others = others_in_reach(ob, self._hull, self.members.get(ob.id, (ob.id,)), north, east,
+                                 cap, cfg.horizon_s)
+        rates = (self._cycle_rate(ob, sigma), self._cycle_rate(ob, -sigma))
+        speed = (cfg.cycle_speed_fraction or 1.0) * cap
+        return clearer_sense(ob, sigma, rates, cfg.cycle_gain / cfg.cycle_rate, north, east, target,
+                             others, cap, (speed, 0.5 * speed), cfg.horizon_s, self.clearance_m)
 
     def _swept(self, ob: EllipseObstacle) -> EllipseObstacle:
         """A spinning ellipse as the vessel meets it: while the vessel goes half round it (time

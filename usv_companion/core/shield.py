@@ -13,10 +13,13 @@ over `escape_s` is sent instead, until the planner's own command is predicted cl
 The rollout integrates the body dynamics of Eq. 26 and the kinematics of Eq. 25 (with the
 estimated current) by semi-implicit Euler steps of `step_s`, the propellers' first-order lag
 included (from the wrench acting now) where the vessel has one.
-Clearance is taken on the obstacle's ellipse grown by `margin_m` in both semi-axes, which
-contains every point within `margin_m` of the obstacle. A point at normalised radius rho of the
-grown ellipse (semi-axes a', b') is at least min(a', b') (rho - 1) outside it, so each score
-is a lower bound in metres, and negative inside.
+Clearance is taken on the obstacle's ellipse grown by `margin_m` in both semi-axes. That
+holds every point within `margin_m` of the obstacle in the directions of its axes, less where
+the normal is oblique to a slender ellipse (60 % of it for semi-axes 2 and 0.2 m with a 5 cm
+margin, 31 % for 5 and 0.1 m; `group_enclosures.grown_axes` gives an ellipse that holds the
+whole Minkowski sum): a buffer, not a guarantee. A point at normalised radius rho of the grown
+ellipse (semi-axes a', b') is at least min(a', b') (rho - 1) outside it, so each score is a
+lower bound in metres on the distance to the grown ellipse, and negative inside.
 """
 
 from __future__ import annotations
