@@ -47,12 +47,13 @@ def test_enclosing_ellipse_recovers_an_ellipse_and_always_encloses():
         enclosing_ellipse(np.array([[0.0, float("nan")]]))
 
 
-def _plain_khachiyan(q, tol, max_iter):
-    """enclosing._khachiyan as first written (numpy scalars, a fresh array per operation)."""
-    from usv_companion.core.enclosing import _initial_weights
+def _plain_khachiyan_weights(q, tol, max_iter, start):
+    """Khachiyan's iteration with Todd-Yildirim away steps written plainly (V, its inverse and g
+    from the weights at every iteration, numpy scalars, a fresh array per operation): the
+    weights and whether they reached `tol`."""
     n, dim = q.shape
     lifted = np.hstack([q, np.ones((n, 1))])
-    u = _initial_weights(q)
+    u = np.array(start, dtype=float)
     m = dim + 1.0
     for _ in range(max_iter):
         v = (lifted * u[:, None]).T @ lifted
@@ -62,7 +63,7 @@ def _plain_khachiyan(q, tol, max_iter):
         k = int(held[np.argmin(g[held])])
         up, down = g[j] / m - 1.0, 1.0 - g[k] / m
         if max(up, down) <= tol:
-            break
+            return u, True
         if up >= down:
             step = (g[j] - m) / (m * (g[j] - 1.0))
             u *= 1.0 - step
@@ -70,27 +71,103 @@ def _plain_khachiyan(q, tol, max_iter):
         else:
             cap = u[k] / (1.0 - u[k]) if u[k] < 1.0 else math.inf
             step = (m - g[k]) / (m * (g[k] - 1.0)) if g[k] > 1.0 else math.inf
-            step = min(step, cap)
-            u *= 1.0 + step
-            u[k] -= step
-            u[k] = max(u[k], 0.0)
+            u *= 1.0 + min(step, cap)
+            u[k] = 0.0 if step >= cap else max(u[k] - step, 0.0)
+    return u, False
+
+
+def _plain_khachiyan(q, tol, max_iter):
+    """Centre and shape matrix of the ellipse the plain iteration's weights give."""
+    from usv_companion.core.enclosing import _initial_weights
+    u, _ = _plain_khachiyan_weights(q, tol, max_iter, _initial_weights(q))
     c = u @ q
     cov = (q * u[:, None]).T @ q - np.outer(c, c)
-    return c, np.linalg.inv(cov) / dim
+    return c, np.linalg.inv(cov) / q.shape[1]
 
 
-def test_khachiyan_iterates_bit_for_bit_as_first_written():
-    from usv_companion.core.enclosing import _khachiyan
+def _normalised(p):
+    q = p - p.mean(axis=0)
+    return q / np.max(np.abs(q))
+
+
+def _member_samples(rng, samples=24):
+    members = [E(i, *rng.uniform(-4, 4, 2), a=rng.uniform(0.3, 3), b=rng.uniform(0.1, 1),
+                 phi=rng.uniform(-3, 3)) for i in range(int(rng.integers(2, 6)))]
+    return members, np.vstack([boundary_points(ob, samples) for ob in members])
+
+
+def _thin_cloud(rng, thin):
+    """A Gaussian cloud of 5-300 points with its minor spread `thin` times its major, turned."""
+    p = rng.normal(size=(int(rng.integers(5, 300)), 2)) * [1.0, thin]
+    th = rng.uniform(0.0, math.pi)
+    return p @ np.array([[math.cos(th), math.sin(th)], [-math.sin(th), math.cos(th)]])
+
+
+def _same_weights(q, tol, start, atol, cuts=(1, 2, 5, 20, 100, 5000)):
+    """The weights of enclosing._khachiyan_weights after each of `cuts` iterations at most are
+    the plain iteration's (so the two take the same steps, not only end near each other)."""
+    from usv_companion.core.enclosing import _khachiyan_weights
+    for max_iter in cuts:
+        u, done = _khachiyan_weights(q, tol, max_iter, start)
+        u0, done0 = _plain_khachiyan_weights(q, tol, max_iter, start)
+        assert done == done0
+        np.testing.assert_allclose(u, u0, rtol=0.0, atol=atol)
+        assert np.all(u >= 0.0) and math.isclose(float(u.sum()), 1.0, rel_tol=1e-12)
+
+
+def test_khachiyan_weights_are_the_plain_iterations_on_member_samples():
+    """Boundary samples of a few ellipses (what the merging encloses), cold and warm started
+    (the weights of the same samples before the members moved a little)."""
+    from usv_companion.core.enclosing import _initial_weights, _khachiyan_weights
     rng = np.random.default_rng(5)
     for _ in range(30):
-        members = [E(i, *rng.uniform(-4, 4, 2), a=rng.uniform(0.3, 3), b=rng.uniform(0.1, 1),
-                     phi=rng.uniform(-3, 3)) for i in range(int(rng.integers(2, 6)))]
-        q = np.vstack([boundary_points(ob, 24) for ob in members])
-        q = (q - q.mean(axis=0)) / np.max(np.abs(q - q.mean(axis=0)))
+        members, p = _member_samples(rng)
+        q = _normalised(p)
+        for tol in (1e-2, 1e-3):
+            _same_weights(q, tol, _initial_weights(q), atol=1e-11)
+        moved = np.vstack([boundary_points(E(ob.id, ob.north + rng.normal(0.0, 0.05), ob.east, ob.a, ob.b,
+                                             ob.orientation + rng.normal(0.0, 0.02)), 24) for ob in members])
+        warm, _ = _khachiyan_weights(q, 1e-3, 5000, _initial_weights(q))
+        _same_weights(_normalised(moved), 1e-3, warm, atol=1e-11)
+
+
+def test_khachiyan_weights_are_the_plain_iterations_on_near_degenerate_clouds():
+    """Random clouds from round to nearly collinear (the minor spread down to 1e-4 of the
+    major, V's condition number ~1e8; thinner is a segment to enclosing_ellipse below 1e-9).
+    Rounding in g grows with V's condition number, so the allowance does too."""
+    from usv_companion.core.enclosing import _initial_weights
+    rng = np.random.default_rng(17)
+    for thin in (1.0, 0.3, 1e-2, 1e-3, 1e-4):
+        for _ in range(12):
+            q = _normalised(_thin_cloud(rng, thin))
+            _same_weights(q, 1e-3, _initial_weights(q), atol=1e-13 / thin ** 2)
+            _same_weights(q, 1e-3, np.full(len(q), 1.0 / len(q)), atol=1e-13 / thin ** 2)
+
+
+def test_khachiyan_breaks_exact_ties_as_the_plain_iteration():
+    """A row of equal touching hulls is symmetric: the extreme points of the cold start come
+    in pairs with equal g, and which of a pair the first step goes to is up to rounding. The
+    weights are the plain iteration's all the same."""
+    from usv_companion.core.enclosing import _initial_weights
+    for count in (2, 3, 4):
+        for phi in (0.0, 0.3, math.pi / 2):
+            row = [E(i, -2.0 * 0.98 * i * math.sin(phi), 2.0 * 0.98 * i * math.cos(phi), 3.0, 1.0, phi)
+                   for i in range(count)]
+            q = _normalised(np.vstack([boundary_points(ob, 48) for ob in row]))
+            _same_weights(q, 1e-3, _initial_weights(q), atol=1e-11)
+
+
+def test_khachiyan_gives_the_plain_iterations_ellipse():
+    from usv_companion.core.enclosing import _khachiyan
+    rng = np.random.default_rng(23)
+    for _ in range(30):
+        q = _normalised(_member_samples(rng)[1] if rng.random() < 0.5 else _thin_cloud(rng, 10 ** rng.uniform(-3, 0)))
         for tol in (1e-2, 1e-3):
             c, shape = _khachiyan(q, tol, 5000)
             c0, shape0 = _plain_khachiyan(q, tol, 5000)
-            assert np.array_equal(c, c0) and np.array_equal(shape, shape0)
+            scale = float(np.max(np.abs(shape0)))
+            np.testing.assert_allclose(c, c0, rtol=0.0, atol=1e-9)
+            np.testing.assert_allclose(shape, shape0, rtol=0.0, atol=1e-9 * scale)
 
 
 # --- ids -------------------------------------------------------------------------------------

@@ -82,40 +82,92 @@ def _khachiyan_weights(q: np.ndarray, tol: float, max_iter: int, start: np.ndarr
     to 1) until optimal to a relative tolerance `tol` or for `max_iter` iterations, and
     whether they are optimal to `tol`.
 
-    Each iteration is a handful of small numpy calls, so their overhead is the cost: the
-    weighted points go to one buffer, the scalars are Python floats (the same arithmetic).
+    Each iteration needs g_i = x_i^T V^-1 x_i for every lifted point x_i = (p_i, 1), with
+    V = sum_i u_i x_i x_i^T (3 x 3). In the plane g is a quadratic form in the point's
+    coordinates: g_i = f_i . w with f_i = (x^2, 2xy, y^2, 2x, 2y, 1) and w the six distinct
+    entries of V^-1. V's six distinct entries are the weighted moments M u (M: the 6 x n
+    moments x^2, xy, y^2, x, y, 1), and V^-1 is its adjugate over its determinant, in Python
+    floats. An iteration is then two products with a 6 x n matrix, where V from the lifted
+    points, a LAPACK inverse and a three-operand einsum cost some four times as much (numpy's
+    overhead per call is the cost at these sizes). V, V^-1 and g are still computed from the
+    weights at every iteration: nothing but u is carried from one iteration to the next, so no
+    rounding accumulates. (Rank-one Sherman-Morrison updates of V^-1 and g would need a fresh
+    computation every few tens of iterations for that reason, and measured slower.) A singular
+    V, impossible while the weighted points span the plane, raises as np.linalg.inv does.
+
+    The first iteration's g comes from V^-1 and the lifted points (`_leverages`, the way every
+    iteration's did): a symmetric point set (a row of equal hulls, cold started) has exact ties
+    in g, which rounding decides, and this way they are decided as before. A later tie decided
+    the other way gives other weights, within the same stopping rule.
+
+    The away step capped at the point's weight (Todd and Yildirim's drop step) sets that weight
+    to 0: u_k (1 + cap) - cap is 0 only up to rounding, and a leftover of 1e-17 would keep the
+    point among those with weight for one more, empty, iteration. The indices of the points
+    with weight change only there and where a Khachiyan step reaches a point without weight.
+
     The iteration is affine invariant, so the weights of an earlier, slightly different point
     set (the same samples of the same members, moved a little) are a good `start`: they are
     optimal already, or nearly (a warm start, `enclose_ellipses_warm`)."""
     n, dim = q.shape
-    lifted = np.hstack([q, np.ones((n, 1))])               # points lifted to (x, 1)
-    weighted = np.empty_like(lifted)
+    x, y = q[:, 0], q[:, 1]
+    moments = np.vstack([x * x, x * y, y * y, x, y, np.ones(n)])
+    quadratic = moments * _QUADRATIC
     u = start.copy()
-    column = u[:, None]
     m = dim + 1.0
-    for _ in range(max_iter):
-        np.multiply(lifted, column, out=weighted)
-        v = weighted.T @ lifted
-        g = np.einsum("ij,jk,ik->i", lifted, np.linalg.inv(v), lifted)
+    held = (u > 0.0).nonzero()[0]
+    for i in range(max_iter):
+        if i == 0:
+            g = _leverages(q, u)
+        else:
+            sxx, sxy, syy, sx, sy, s1 = (moments @ u).tolist()
+            c00 = syy * s1 - sy * sy                       # cofactors of V (symmetric)
+            c01 = sy * sx - sxy * s1
+            c02 = sxy * sy - syy * sx
+            det = sxx * c00 + sxy * c01 + sx * c02
+            if det == 0.0:
+                raise np.linalg.LinAlgError("Singular matrix")
+            r = 1.0 / det
+            g = np.array((c00 * r, c01 * r, (sxx * s1 - sx * sx) * r, c02 * r,
+                          (sxy * sx - sxx * sy) * r, (sxx * syy - sxy * sxy) * r)) @ quadratic
         j = int(g.argmax())
-        held = (u > 0.0).nonzero()[0]
         k = int(held[g[held].argmin()])
-        gj, gk, uk = float(g[j]), float(g[k]), float(u[k])
+        gj, gk = float(g[j]), float(g[k])
         up, down = gj / m - 1.0, 1.0 - gk / m
         if max(up, down) <= tol:
             return u, True
         if up >= down:                                     # Khachiyan step toward point j
             step = (gj - m) / (m * (gj - 1.0))
             u *= 1.0 - step
-            u[j] += step
+            if u[j] == 0.0:
+                u[j] = step
+                held = (u > 0.0).nonzero()[0]
+            else:
+                u[j] += step
         else:                                              # away step: shed weight from k
+            uk = float(u[k])
             cap = uk / (1.0 - uk) if uk < 1.0 else math.inf
             step = (m - gk) / (m * (gk - 1.0)) if gk > 1.0 else math.inf
             step = min(step, cap)
             u *= 1.0 + step
-            u[k] -= step
-            u[k] = max(u[k], 0.0)
+            left = float(u[k]) - step
+            if step < cap and left > 0.0:
+                u[k] = left
+            else:                                          # a drop step: k's weight is 0
+                u[k] = 0.0
+                held = (u > 0.0).nonzero()[0]
     return u, False
+
+
+#: the factors that make the moments (x^2, xy, y^2, x, y, 1) the quadratic-form terms of g
+_QUADRATIC = np.array([[1.0], [2.0], [1.0], [2.0], [2.0], [1.0]])
+
+
+def _leverages(q: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """g_i = x_i^T V^-1 x_i of the lifted points x_i = (q_i, 1), V = sum_i u_i x_i x_i^T,
+    from V^-1 and the lifted points (an inverse and an einsum)."""
+    lifted = np.hstack([q, np.ones((len(q), 1))])
+    v = (lifted * u[:, None]).T @ lifted
+    return np.einsum("ij,jk,ik->i", lifted, np.linalg.inv(v), lifted)
 
 
 def _centre_and_shape(q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
