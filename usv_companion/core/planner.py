@@ -37,9 +37,11 @@ random scenes (docs/planner.md, with the campaign figures):
 8. the bow speed limit (`bow_speed_limit`): the controller never drives along its bow faster
    than the safety filter allows, so a boat turning away from an obstacle does not run into it;
 12. stall reversal (`_stalled`): a limit cycle on which the filter has held the vessel still for
-   `stall_s` is circled the other way round (docs/planner.md numbers the rules; 9-11 are the
-   controller's, 13 the allocation's and 14, the collision shield on the propeller command,
-   the Pilot's: `shield.py`).
+   `stall_s` is circled the other way round;
+15. the way round a moving obstacle (`sense.clearer_sense`): the shorter way is rolled out and
+   given up where it runs into another obstacle and the other way is clearer (docs/planner.md
+   numbers the rules; 9-11 are the controller's, 13 the allocation's and 14, the collision
+   shield on the propeller command, the Pilot's: `shield.py`).
 
 Hysteresis, so that pose noise does not make the plan flicker (docs/paper-notes.md, 4):
 - an obstacle the vessel is inside blocks only if the LOS points further inward;
