@@ -8,6 +8,8 @@ obstacle tracks and the camera tracker use the same minimum-volume enclosing ell
 
 from __future__ import annotations
 
+import functools
+import itertools
 import math
 from typing import NamedTuple, Optional
 
@@ -77,7 +79,8 @@ def _khachiyan(q: np.ndarray, tol: float, max_iter: int) -> tuple[np.ndarray, np
     return _centre_and_shape(q, _khachiyan_weights(q, tol, max_iter, _initial_weights(q))[0])
 
 
-def _khachiyan_weights(q: np.ndarray, tol: float, max_iter: int, start: np.ndarray) -> tuple[np.ndarray, bool]:
+def _khachiyan_weights(q: np.ndarray, tol: float, max_iter: int, start: np.ndarray,
+                       first_by_inverse: bool = True) -> tuple[np.ndarray, bool]:
     """Khachiyan's weights on the points q (n x 2), iterated from `start` (n weights summing
     to 1) until optimal to a relative tolerance `tol` or for `max_iter` iterations, and
     whether they are optimal to `tol`.
@@ -89,16 +92,20 @@ def _khachiyan_weights(q: np.ndarray, tol: float, max_iter: int, start: np.ndarr
     moments x^2, xy, y^2, x, y, 1), and V^-1 is its adjugate over its determinant, in Python
     floats. An iteration is then two products with a 6 x n matrix, where V from the lifted
     points, a LAPACK inverse and a three-operand einsum cost some four times as much (numpy's
-    overhead per call is the cost at these sizes). V, V^-1 and g are still computed from the
+    overhead per call is the cost at these sizes; np.dot has less of it than the @ operator,
+    for the same BLAS product). V, V^-1 and g are still computed from the
     weights at every iteration: nothing but u is carried from one iteration to the next, so no
     rounding accumulates. (Rank-one Sherman-Morrison updates of V^-1 and g would need a fresh
     computation every few tens of iterations for that reason, and measured slower.) A singular
     V, impossible while the weighted points span the plane, raises as np.linalg.inv does.
 
     The first iteration's g comes from V^-1 and the lifted points (`_leverages`, the way every
-    iteration's did): a symmetric point set (a row of equal hulls, cold started) has exact ties
-    in g, which rounding decides, and this way they are decided as before. A later tie decided
-    the other way gives other weights, within the same stopping rule.
+    iteration's did) unless `first_by_inverse` is False: a symmetric point set (a row of equal
+    hulls, cold started) has exact ties in g, which rounding decides, and this way they are
+    decided as before. A later tie decided the other way gives other weights, within the same
+    stopping rule. A warm start (`enclose_ellipses_warm`) takes the quadratic form from the
+    first iteration on: its points are the last ones moved, not a symmetric set, and the
+    inverse and einsum cost as much as the rest of a warm start that is optimal already.
 
     The away step capped at the point's weight (Todd and Yildirim's drop step) sets that weight
     to 0: u_k (1 + cap) - cap is 0 only up to rounding, and a leftover of 1e-17 would keep the
@@ -116,10 +123,10 @@ def _khachiyan_weights(q: np.ndarray, tol: float, max_iter: int, start: np.ndarr
     m = dim + 1.0
     held = (u > 0.0).nonzero()[0]
     for i in range(max_iter):
-        if i == 0:
+        if i == 0 and first_by_inverse:
             g = _leverages(q, u)
         else:
-            sxx, sxy, syy, sx, sy, s1 = (moments @ u).tolist()
+            sxx, sxy, syy, sx, sy, s1 = np.dot(moments, u).tolist()
             c00 = syy * s1 - sy * sy                       # cofactors of V (symmetric)
             c01 = sy * sx - sxy * s1
             c02 = sxy * sy - syy * sx
@@ -127,29 +134,30 @@ def _khachiyan_weights(q: np.ndarray, tol: float, max_iter: int, start: np.ndarr
             if det == 0.0:
                 raise np.linalg.LinAlgError("Singular matrix")
             r = 1.0 / det
-            g = np.array((c00 * r, c01 * r, (sxx * s1 - sx * sx) * r, c02 * r,
-                          (sxy * sx - sxx * sy) * r, (sxx * syy - sxy * sxy) * r)) @ quadratic
+            g = np.dot((c00 * r, c01 * r, (sxx * s1 - sx * sx) * r, c02 * r,
+                        (sxy * sx - sxx * sy) * r, (sxx * syy - sxy * sxy) * r), quadratic)
         j = int(g.argmax())
         k = int(held[g[held].argmin()])
-        gj, gk = float(g[j]), float(g[k])
+        gj, gk = g.item(j), g.item(k)
         up, down = gj / m - 1.0, 1.0 - gk / m
         if max(up, down) <= tol:
             return u, True
         if up >= down:                                     # Khachiyan step toward point j
             step = (gj - m) / (m * (gj - 1.0))
             u *= 1.0 - step
-            if u[j] == 0.0:
+            uj = u.item(j)
+            if uj == 0.0:
                 u[j] = step
                 held = (u > 0.0).nonzero()[0]
             else:
-                u[j] += step
+                u[j] = uj + step
         else:                                              # away step: shed weight from k
-            uk = float(u[k])
+            uk = u.item(k)
             cap = uk / (1.0 - uk) if uk < 1.0 else math.inf
             step = (m - gk) / (m * (gk - 1.0)) if gk > 1.0 else math.inf
             step = min(step, cap)
             u *= 1.0 + step
-            left = float(u[k]) - step
+            left = u.item(k) - step
             if step < cap and left > 0.0:
                 u[k] = left
             else:                                          # a drop step: k's weight is 0
@@ -317,10 +325,12 @@ def enclose_ellipses_warm(members: tuple[EllipseObstacle, ...], samples: int = 4
     The MVEE of the members' boundary samples is iterated from `start`, the weights an
     earlier call returned for the same members in the same order (they moved a little since:
     a few iterations, often none, instead of some hundreds), else from the usual start, for at
-    most `max_iter` iterations (`converged` says whether that reached `tol`). Then
-    scaled until the bound on each member's farthest point (`_reaches`, the bound of `_reach`
-    for all members at once) is inside. Members without area (a or b zero) go the plain way
-    (`enclose_ellipses`, no weights). Velocity: the members' mean; turn rate zero.
+    most `max_iter` iterations (`converged` says whether that reached `tol`); from `start`, the
+    first iteration too takes g as a quadratic form (`_khachiyan_weights`). The ellipse of the
+    weights (`_fitted_ellipse`: `enclosing_ellipse`'s, in closed form) is then scaled until the
+    bound on each member's farthest point (`_reaches`, the bound of `_reach` for all members at
+    once) is inside. Members without area (a or b zero) go the plain way (`enclose_ellipses`,
+    no weights). Velocity: the members' mean; turn rate zero.
     """
     if len(members) == 1:
         return WarmEnclosure(members[0], None, None)
@@ -329,15 +339,15 @@ def enclose_ellipses_warm(members: tuple[EllipseObstacle, ...], samples: int = 4
     pts = _stacked_boundary_points(members, samples)
     if not np.all(np.isfinite(pts)):
         raise ValueError("non-finite member")
-    mean = pts.mean(axis=0)
+    mean = pts.sum(axis=0) / len(pts)                      # = pts.mean(axis=0), bit for bit
     q = pts - mean
     scale = float(np.max(np.abs(q)))
     q = q / scale
-    if start is None or len(start) != len(q):
+    cold = start is None or len(start) != len(q)
+    if start is None or cold:
         start = _initial_weights(q)
-    u, converged = _khachiyan_weights(q, tol, max_iter, start)
-    c, shape = _centre_and_shape(q, u)
-    n, e, a, b, phi = _holding_every_point(q, c, shape, mean, scale)
+    u, converged = _khachiyan_weights(q, tol, max_iter, start, cold)
+    n, e, a, b, phi = _fitted_ellipse(q, u, mean, scale)
     merged = EllipseObstacle(0, n, e, a, max(b, 1e-9 * a), phi)
     reaches = _reaches(members, merged)
     grow = max(1.0, float(np.max(reaches)))
@@ -347,22 +357,69 @@ def enclose_ellipses_warm(members: tuple[EllipseObstacle, ...], samples: int = 4
     return WarmEnclosure(ellipse, u, reaches / grow, converged)
 
 
+def _fitted_ellipse(q: np.ndarray, u: np.ndarray, mean: np.ndarray,
+                    scale: float) -> tuple[float, float, float, float, float]:
+    """(north, east, a, b, orientation) of the ellipse Khachiyan's weights u on the normalised
+    points q give, scaled about its centre until it holds every point: `_centre_and_shape`
+    then `_holding_every_point`, with the 2 x 2 inverse and eigen-decomposition in closed form
+    (Python floats; numpy's inv and eigh cost more than the rest of it at this size), so equal
+    to those up to rounding.
+
+    E = cov^-1 / 2 with cov the weighted covariance; its eigenvalues are 1 / (2 mu) for cov's
+    eigenvalues mu, mu_1 >= mu_0 = (s -+ hypot(cxx - cyy, 2 cxy)) / 2 (s the trace), and the
+    major axis is cov's first eigenvector, at half the angle atan2(2 cxy, cxx - cyy). The
+    smaller one is taken as det / mu_1 (no cancellation). Every point's level in E is then
+    scaled to at most 1, as `_holding_every_point` does."""
+    c = u @ q
+    c0, c1 = float(c[0]), float(c[1])
+    (sxx, sxy), (_, syy) = ((q * u[:, None]).T @ q).tolist()
+    cxx, cxy, cyy = sxx - c0 * c0, sxy - c0 * c1, syy - c1 * c1
+    det = cxx * cyy - cxy * cxy
+    if not det > 0.0:
+        raise np.linalg.LinAlgError("Singular matrix")
+    half = 0.5 / det                                       # E = adj(cov) / (2 det)
+    e00, e01, e11 = cyy * half, -cxy * half, cxx * half
+    d0, d1 = q[:, 0] - c0, q[:, 1] - c1
+    worst = float(np.max(e00 * d0 * d0 + (2.0 * e01) * d0 * d1 + e11 * d1 * d1))
+    grow = worst if worst > 1.0 else 1.0                   # guaranteed enclosure: E / worst
+    mu1 = 0.5 * (cxx + cyy + math.hypot(cxx - cyy, 2.0 * cxy))
+    mu0 = det / mu1
+    a = scale * math.sqrt(2.0 * mu1 * grow)                # = scale / sqrt(eigenvalue of E / worst)
+    b = scale * math.sqrt(2.0 * mu0 * grow)
+    angle = 0.5 * math.atan2(2.0 * cxy, cxx - cyy)
+    return float(mean[0]) + scale * c0, float(mean[1]) + scale * c1, a, b, wrap_half_turn(angle)
+
+
+@functools.lru_cache(maxsize=None)
 def _unit_circle(samples: int) -> np.ndarray:
-    """(2, samples) cosines and sines of `samples` angles evenly spaced from 0 (`boundary_points`)."""
+    """(2, samples) cosines and sines of `samples` angles evenly spaced from 0 (`boundary_points`).
+
+    Computed once per sample count and shared (read-only): every enclosure needs the same."""
     th = np.linspace(0.0, 2.0 * math.pi, samples, endpoint=False)
-    return np.vstack([np.cos(th), np.sin(th)])
+    out = np.vstack([np.cos(th), np.sin(th)])
+    out.flags.writeable = False
+    return out
+
+
+@functools.lru_cache(maxsize=None)
+def _harmonics(samples: int) -> np.ndarray:
+    """(5, samples) rows 1, cos t, sin t, cos 2t, sin 2t at the angles of `_unit_circle`
+    (read-only, computed once per sample count): the basis of a squared distance to an
+    ellipse's boundary point, a trigonometric polynomial of degree 2 in its parameter."""
+    th = np.linspace(0.0, 2.0 * math.pi, samples, endpoint=False)
+    out = np.vstack([np.ones(samples), np.cos(th), np.sin(th), np.cos(2.0 * th), np.sin(2.0 * th)])
+    out.flags.writeable = False
+    return out
 
 
 def _frames_of(members: tuple[EllipseObstacle, ...]) -> tuple[np.ndarray, np.ndarray]:
     """Centres (k x 2) and matrices L (k x 2 x 2) of `_frame` for every member at once."""
-    k = len(members)
-    centres = np.empty((k, 2))
-    frames = np.empty((k, 2, 2))
-    for i, ob in enumerate(members):
+    rows = []
+    for ob in members:
         c, s = math.cos(ob.orientation), math.sin(ob.orientation)
-        centres[i] = ob.north, ob.east
-        frames[i] = (c * ob.a, -s * ob.b), (s * ob.a, c * ob.b)
-    return centres, frames
+        rows.append((ob.north, ob.east, c * ob.a, -s * ob.b, s * ob.a, c * ob.b))
+    table = np.array(rows)
+    return table[:, :2], np.ascontiguousarray(table[:, 2:]).reshape(-1, 2, 2)
 
 
 def _stacked_boundary_points(members: tuple[EllipseObstacle, ...], samples: int) -> np.ndarray:
@@ -377,15 +434,30 @@ def _reaches(members: tuple[EllipseObstacle, ...], ref: EllipseObstacle, samples
     farthest level-radius (<= 1: that member lies inside `ref`).
 
     The sampled maximum of |c + M w(theta)| plus |M|_2 * pi / samples, as in `_reach`: the
-    boundary point moves at most |M|_2 per radian."""
-    c_ref, l_ref = _frame(ref)
-    inv = np.linalg.inv(l_ref)
-    centres, frames = _frames_of(members)
-    offsets = (centres - c_ref) @ inv.T                     # member centres in ref's frame
-    maps = inv @ frames                                      # member shapes in ref's frame
-    pts = offsets[:, :, None] + maps @ _unit_circle(samples)
-    farthest = np.max(np.hypot(pts[:, 0], pts[:, 1]), axis=1)
-    return farthest + np.linalg.norm(maps, 2, axis=(1, 2)) * math.pi / samples
+    boundary point moves at most |M|_2 per radian, and every angle is within pi / samples of
+    a sample. The same samples and the same bound as `_reach`, computed another way: c and M
+    in closed form (M = diag(1/A, 1/B) R(phi - phi_ref) diag(a, b), as in `_frame_distance`),
+    |c + M w(theta)|^2 as its five coefficients on 1, cos, sin, cos 2t, sin 2t (`_harmonics`:
+    one product for all members and samples), |M|_2 from M's 2 x 2 closed form. The rounding
+    of the squared form (about 1e-15 of the level-radius) lies far inside the slack."""
+    cr, sr = math.cos(ref.orientation), math.sin(ref.orientation)
+    ia, ib = 1.0 / ref.a, 1.0 / ref.b
+    rows = []
+    slack = []
+    for ob in members:
+        dn, de = ob.north - ref.north, ob.east - ref.east
+        x, y = (cr * dn + sr * de) * ia, (-sr * dn + cr * de) * ib       # centre in ref's frame
+        d = ob.orientation - ref.orientation
+        cd, sd = math.cos(d), math.sin(d)
+        p, q = cd * ob.a * ia, -sd * ob.b * ia                            # M = [[p, q], [r, t]]
+        r, t = sd * ob.a * ib, cd * ob.b * ib
+        pr, qt = p * p + r * r, q * q + t * t
+        rows.append((x * x + y * y + 0.5 * (pr + qt), 2.0 * (x * p + y * r), 2.0 * (x * q + y * t),
+                     0.5 * (pr - qt), p * q + r * t))
+        slack.append(math.hypot(0.5 * (p + t), 0.5 * (r - q)) + math.hypot(0.5 * (p - t), 0.5 * (r + q)))
+    squared = np.array(rows) @ _harmonics(samples)
+    farthest = np.sqrt(np.maximum(squared.max(axis=1), 0.0))
+    return farthest + np.array(slack) * (math.pi / samples)
 
 
 def touching_groups(obs: list[EllipseObstacle], margin: float = 0.0,
@@ -437,6 +509,239 @@ def touching_groups(obs: list[EllipseObstacle], margin: float = 0.0,
     return sets.groups()
 
 
+class TouchingGroups:
+    """`touching_groups` (Section 2.3: obstacles "in close contact" are enclosed as one) for a
+    caller that asks again and again about obstacles most of which have not moved since its
+    last call (the daemon's tracks at every control step: moored boats re-reported where they
+    were), at a fixed `margin`: the same groups, at a cost mostly in numpy and growing with
+    the pairs that moved rather than with all near pairs.
+
+    The pairs whose bounding circles (radius a + margin) meet are found by a sort and sweep on
+    north, and the circle test is `touching_groups'`, in the same floating-point operations;
+    each pair is tested the way `touching_groups` tests it (the later one in the order by
+    north - a first: `overlaps` is exact only up to rounding in its orientation). A pair's
+    outcome depends on the two ellipses alone (centre, semi-axes, orientation), so a pair
+    whose two ellipses are exactly those of the last call has the last call's outcome, kept by
+    the pair's ids (ids must be unique; with repeated or non-finite ones a call is a plain
+    `touching_groups`). A pair that moved keeps its outcome while it moved less than its
+    clearance (`_carried`'s rule and bound, for all such pairs at once), else it is tested
+    exactly (`_tested`), and only while its two lie in different groups so far, as in
+    `touching_groups`. The components of the touching pairs of unmoved obstacles are kept
+    while those pairs and the ids are as they were. Outcomes are kept for the pairs tested or
+    reused in this call, clearances for those whose clearance still holds.
+    """
+
+    def __init__(self, margin: float = 0.0):
+        self.margin = margin
+        self._clearances: dict = {}              # `touching_groups`' memory, for the plain calls
+        self._forget()
+
+    def _forget(self) -> None:
+        """Drop what the last call left (outcomes, clearances, the unmoved pairs' components).
+
+        Pairs are keyed i * n + j, i < j the ranks of their ids in the last call (n of them)."""
+        self._ids = np.empty(0)                  # last call's ids, ascending
+        self._shapes = np.empty((0, 5))          # their (north, east, a, b, orientation)
+        self._known = np.empty(0, np.int64)      # pairs with an outcome, ascending
+        self._hits = np.empty(0, bool)           # ... and the outcomes
+        self._cleared = np.empty(0, np.int64)    # pairs with a clearance, ascending
+        self._tested_as = np.empty((0, 10))      # ... the two shapes, lower id first, when tested
+        self._cleared_hits = np.empty(0, bool)   # ... the outcome then
+        self._clearance = np.empty(0)            # ... and the clearance (m)
+        self._base_ids: Optional[np.ndarray] = None     # the unmoved pairs' components: for these ids
+        self._base_edges = np.empty(0, np.int64)        # ... and these touching pairs (i * n + j, obs order)
+        self._base_roots: list[int] = []                # ... each index's smallest member
+
+    def __call__(self, obs: list[EllipseObstacle]) -> list[list[int]]:
+        """Indices of `obs` grouped into connected components of the `overlaps` relation at
+        `margin`: `touching_groups(obs, margin)`, each group in increasing order, ordered by
+        their smallest index."""
+        n = len(obs)
+        if n < 2:
+            self._forget()
+            return [[0]] if n else []
+        width = len(EllipseObstacle._fields)
+        table = np.fromiter(itertools.chain.from_iterable(obs), float, count=width * n).reshape(n, width)
+        ids, north, east, axis = table[:, 0], table[:, 1], table[:, 2], table[:, 3]
+        by_id = np.argsort(ids, kind="stable")
+        sorted_ids = ids[by_id]
+        if not (np.all(np.isfinite(table[:, :6])) and np.all(sorted_ids[1:] > sorted_ids[:-1])):
+            self._forget()
+            return touching_groups(obs, self.margin, None, self._clearances)
+        shapes = table[:, 1:6]
+        i, j = self._near_pairs(north, east, axis)
+        rank = np.empty(n, np.int64)
+        rank[by_id] = np.arange(n)
+        lower = rank[i] < rank[j]
+        lo, hi = np.where(lower, i, j), np.where(lower, j, i)      # lower id first
+        pair = rank[lo] * n + rank[hi]                             # this call's key of each pair
+        # the last call's memory of each pair: its outcome if both ellipses are as they were,
+        # its clearance if it had one
+        count = len(self._ids)
+        last = np.minimum(np.searchsorted(self._ids, ids), max(count - 1, 0))
+        present = self._ids[last] == ids if count else np.zeros(n, bool)
+        same = present & np.all(self._shapes[last] == shapes, axis=1) if count else present
+        unmoved = same[i] & same[j]
+        old = last[lo] * count + last[hi]
+        hit = np.zeros(len(i), bool)
+        known = np.zeros(len(i), bool)
+        both = present[i] & present[j]
+        _recall(self._known, old, unmoved, known, hit, self._hits)
+        entry = np.full(len(i), -1)
+        _recall(self._cleared, old, both, np.zeros(len(i), bool), entry, np.arange(len(self._cleared)))
+        carried = self._carried(entry, shapes[lo], shapes[hi])
+        fresh = carried & ~known
+        hit[fresh] = self._cleared_hits[entry[fresh]]
+        known |= carried
+        # pairs of unmoved obstacles without an outcome yet: tested, then their components
+        new_keys: list[int] = []
+        new_rows: list[tuple] = []
+        for x in np.flatnonzero(unmoved & ~known).tolist():
+            hit[x] = self._test(obs, int(i[x]), int(j[x]), int(lo[x]), int(pair[x]), new_keys, new_rows)
+            known[x] = True
+        touching = unmoved & hit
+        edges = np.sort(np.minimum(i[touching], j[touching]) * n + np.maximum(i[touching], j[touching]))
+        if not (self._base_ids is not None and np.array_equal(self._base_ids, ids)
+                and np.array_equal(self._base_edges, edges)):
+            self._base_ids, self._base_edges = ids.copy(), edges
+            self._base_roots = _smallest_members(n, (edges // n).tolist(), (edges % n).tolist())
+        parent = list(self._base_roots)
+        # pairs with a moved obstacle: those carried join at once, the rest are tested while
+        # their two lie in different groups
+        moved = ~unmoved
+        for a, b in zip(i[moved & hit].tolist(), j[moved & hit].tolist()):
+            a, b = _root(parent, a), _root(parent, b)
+            if a != b:
+                parent[max(a, b)] = min(a, b)
+        for x in np.flatnonzero(moved & ~known).tolist():
+            ix, jx = int(i[x]), int(j[x])
+            a, b = _root(parent, ix), _root(parent, jx)
+            if a == b:
+                continue
+            known[x] = True
+            if self._test(obs, ix, jx, int(lo[x]), int(pair[x]), new_keys, new_rows):
+                hit[x] = True
+                parent[max(a, b)] = min(a, b)
+        self._remember(sorted_ids, shapes[by_id], pair, known, hit, carried, entry, new_keys, new_rows)
+        roots = np.array(parent)
+        while True:                                                # every index to its root
+            up = roots[roots]
+            if np.array_equal(up, roots):
+                break
+            roots = up
+        members = np.argsort(roots, kind="stable")
+        cuts = (np.flatnonzero(np.diff(roots[members])) + 1).tolist()
+        flat = members.tolist()
+        return [flat[s:e] for s, e in zip([0] + cuts, cuts + [n])]
+
+    def _near_pairs(self, north: np.ndarray, east: np.ndarray, axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(i, j): the pairs whose bounding circles meet by `touching_groups`' test, i the later
+        in the order by north - a. Swept on north over intervals padded far beyond rounding, so
+        that the circle test alone decides."""
+        n = len(north)
+        reach = axis + self.margin
+        key = north - axis
+        order = np.argsort(key, kind="stable")
+        pad = 1e-12 * (float(np.max(np.abs(north))) + float(np.max(reach))) + 1e-300
+        low = (key - self.margin)[order]
+        end = np.searchsorted(low, (north + reach)[order] + pad, side="right")
+        count = np.maximum(end - np.arange(1, n + 1), 0)
+        first = np.repeat(np.arange(n), count)
+        second = first + 1 + np.arange(len(first)) - np.repeat(np.cumsum(count) - count, count)
+        i, j = order[second], order[first]
+        dn, de, r = north[i] - north[j], east[i] - east[j], reach[i] + reach[j]
+        near = dn * dn + de * de <= r * r
+        return i[near], j[near]
+
+    def _carried(self, entry: np.ndarray, lower: np.ndarray, higher: np.ndarray) -> np.ndarray:
+        """Which pairs keep the outcome of their clearance `entry` (-1: none): `_carried`'s rule,
+        on the pairs' shapes now (lower id first, rows of north, east, a, b, orientation)."""
+        ok = entry >= 0
+        if not ok.any():
+            return ok
+        then = self._tested_as[entry[ok]]
+        lower, higher = lower[ok], higher[ok]
+        margin = self.margin
+        axes = np.hstack([lower[:, 2:4], higher[:, 2:4]])
+        amax, amin = axes.max(axis=1) + margin, axes.min(axis=1) + margin
+        moved = _moved_by_rows(then[:, :5], lower, margin) + _moved_by_rows(then[:, 5:], higher, margin)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            holds = (amin > 0.0) & (moved < self._clearance[entry[ok]] - _ALLOW * amax * (1.0 + amax / amin))
+        ok[ok] = holds
+        return ok
+
+    def _test(self, obs: list[EllipseObstacle], i: int, j: int, lower: int, key: int,
+              keys: list[int], rows: list[tuple]) -> bool:
+        """`overlaps(obs[i], obs[j], margin)`, its clearance (if any) noted under `key`."""
+        oi, oj = obs[i], obs[j]
+        hit, clearance = _outcome(oi, oj, self.margin)
+        if clearance > 0.0:
+            first, second = (oi, oj) if lower == i else (oj, oi)
+            keys.append(key)
+            rows.append((*first[1:6], *second[1:6], hit, clearance))
+        return hit
+
+    def _remember(self, ids: np.ndarray, shapes: np.ndarray, pair: np.ndarray, known: np.ndarray,
+                  hit: np.ndarray, carried: np.ndarray, entry: np.ndarray, new_keys: list[int],
+                  new_rows: list[tuple]) -> None:
+        """This call's memory: ids and shapes by id, the outcomes found or reused, the
+        clearances carried and those of the pairs tested."""
+        keep = np.argsort(pair[known])
+        kept_as = self._tested_as[entry[carried]]
+        kept_hits = self._cleared_hits[entry[carried]]
+        kept_clearance = self._clearance[entry[carried]]
+        cleared = pair[carried]
+        if new_keys:
+            table = np.array(new_rows, dtype=float)
+            cleared = np.concatenate([cleared, np.array(new_keys, np.int64)])
+            kept_as = np.vstack([kept_as, table[:, :10]])
+            kept_hits = np.concatenate([kept_hits, table[:, 10] > 0.0])
+            kept_clearance = np.concatenate([kept_clearance, table[:, 11]])
+        by_key = np.argsort(cleared)
+        self._ids, self._shapes = ids, shapes
+        self._known, self._hits = pair[known][keep], hit[known][keep]
+        self._cleared, self._tested_as = cleared[by_key], kept_as[by_key]
+        self._cleared_hits, self._clearance = kept_hits[by_key], kept_clearance[by_key]
+
+
+def _recall(keys: np.ndarray, wanted: np.ndarray, where: np.ndarray, found: np.ndarray,
+            out: np.ndarray, values: np.ndarray) -> None:
+    """For the pairs `where` whose key `wanted` is in the ascending `keys`: found = True and
+    out = the value stored with that key."""
+    if not (len(keys) and where.any()):
+        return
+    idx = np.flatnonzero(where)
+    at = np.minimum(np.searchsorted(keys, wanted[idx]), len(keys) - 1)
+    match = keys[at] == wanted[idx]
+    found[idx[match]] = True
+    out[idx[match]] = values[at[match]]
+
+
+def _moved_by_rows(old: np.ndarray, new: np.ndarray, margin: float) -> np.ndarray:
+    """`_moved_by` for rows of (north, east, a, b, orientation)."""
+    return (np.hypot(new[:, 0] - old[:, 0], new[:, 1] - old[:, 1])
+            + np.abs(new[:, 4] - old[:, 4]) * (np.maximum(old[:, 2], old[:, 3]) + margin)
+            + np.maximum(np.abs(new[:, 2] - old[:, 2]), np.abs(new[:, 3] - old[:, 3])))
+
+
+def _root(parent: list[int], i: int) -> int:
+    """The root of i in the forest `parent` (path halving)."""
+    while parent[i] != i:
+        parent[i] = parent[parent[i]]
+        i = parent[i]
+    return i
+
+
+def _smallest_members(n: int, first: list[int], second: list[int]) -> list[int]:
+    """For each of 0..n-1 the smallest index of its component under the edges (first, second)."""
+    parent = list(range(n))
+    for i, j in zip(first, second):
+        a, b = _root(parent, i), _root(parent, j)
+        if a != b:
+            parent[max(a, b)] = min(a, b)
+    return [_root(parent, i) for i in range(n)]
+
+
 # --- outcomes carried across calls -----------------------------------------------------------
 #: Relative allowance of a carried outcome: some 1000 times the 1e-9 tolerance of `overlaps`
 #: and the rounding of `_frame_distance` (its distance root is exact to ~1e-9 of the image's
@@ -486,15 +791,21 @@ def _carried(oi: EllipseObstacle, oj: EllipseObstacle, margin: float, carried: d
 
 def _tested(oi: EllipseObstacle, oj: EllipseObstacle, margin: float, kept: dict) -> bool:
     """`overlaps(oi, oj, margin)`, its clearance (`_carried`) noted in `kept`."""
+    hit, clearance = _outcome(oi, oj, margin)
+    if clearance > 0.0:
+        now = (oi, oj) if oi.id <= oj.id else (oj, oi)
+        kept[(now[0].id, now[1].id)] = _Clearance(now[0], now[1], margin, hit, clearance)
+    return hit
+
+
+def _outcome(oi: EllipseObstacle, oj: EllipseObstacle, margin: float) -> tuple[bool, float]:
+    """(`overlaps(oi, oj, margin)`, the clearance of that outcome (`_carried`); <= 0: none)."""
     dist = _frame_distance(oi.inflated(margin), oj.inflated(margin))
     hit = dist <= _TOUCH
     amax, amin = _axis_range(oi, oj, margin)
-    if amin > 0.0:
-        clearance = (abs(1.0 - max(dist, 0.0)) - _ALLOW * (1.0 + abs(dist) + amax / amin)) * amin
-        if clearance > 0.0:
-            now = (oi, oj) if oi.id <= oj.id else (oj, oi)
-            kept[(now[0].id, now[1].id)] = _Clearance(now[0], now[1], margin, hit, clearance)
-    return hit
+    if not amin > 0.0:
+        return hit, 0.0
+    return hit, (abs(1.0 - max(dist, 0.0)) - _ALLOW * (1.0 + abs(dist) + amax / amin)) * amin
 
 
 def _axis_range(e1: EllipseObstacle, e2: EllipseObstacle, margin: float) -> tuple[float, float]:

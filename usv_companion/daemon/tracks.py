@@ -10,12 +10,13 @@ Pure: no I/O, no clocks, no logging handlers; time is the caller's (vehicle time
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass
 from typing import Hashable, Iterable, Optional
 
 
 from usv_companion.core.association import greedy_gated_match, too_round_to_orient
-from usv_companion.core.enclosing import touching_groups, wrap_half_turn
+from usv_companion.core.enclosing import TouchingGroups, wrap_half_turn
 from usv_companion.core.group_enclosures import GroupEnclosures
 from usv_companion.core.types import EllipseObstacle
 
@@ -38,6 +39,10 @@ TURN_ACCEL = 2.0
 UNKEYED_IDS = (20000, 30000)
 AIS_IDS = (30000, 40000)
 CONFLICT_IDS = (40000, 50000)
+
+
+#: the sort key of `ObstacleTracks.extrapolated` (an ellipse's id)
+_track_id = operator.attrgetter("id")
 
 
 # --- rate estimation -------------------------------------------------------------------------
@@ -128,11 +133,11 @@ class ObstacleTracks:
         self.counters = {"created": 0, "updated": 0, "expired": 0, "removed": 0, "merged": 0,
                          "stale": 0, "id_conflicts": 0, "held": 0, "jumps": 0}
         # `active`'s memory: its last answer, given again while the extrapolated tracks are
-        # exactly equal (static or unchanged tracks); pair tests while the ellipses involved
-        # are, pair outcomes while the pair moved less than its clearance (`touching_groups`);
-        # each group's enclosure, carried along or computed anew warm (`GroupEnclosures`)
-        self._pairs: dict = {}
-        self._clearances: dict = {}
+        # exactly equal (static or unchanged tracks); pair outcomes while the ellipses involved
+        # are, or while the pair moved less than its clearance, and the groups of the unmoved
+        # tracks (`TouchingGroups`); each group's enclosure, carried along or computed anew
+        # warm (`GroupEnclosures`)
+        self._groups = TouchingGroups(merge_margin_m)
         self._last_obs: Optional[list[EllipseObstacle]] = None
         self._last_out: list[EllipseObstacle] = []
         self._last_merged = 0
@@ -219,10 +224,16 @@ class ObstacleTracks:
 
     # --- output ------------------------------------------------------------------------------
     def extrapolated(self, t: float) -> list[EllipseObstacle]:
-        """Live tracks extrapolated to `t` at constant velocity and turn rate, by id."""
-        out = [tr.last.at(t - tr.t) for tr in self._tracks.values()
-               if t - tr.t <= self.expire_after_s]
-        return sorted(out, key=lambda ob: ob.id)
+        """Live tracks extrapolated to `t` at constant velocity and turn rate, by id.
+
+        A track without velocity and turn rate (a moored boat) is its latest report itself:
+        `at` would give an equal ellipse, and the same object lets the callers' comparisons
+        with the last step's obstacles (`active`, `TouchingGroups`) stop at identity."""
+        limit = self.expire_after_s
+        out = [tr.last if (tr.last.vn == 0.0 and tr.last.ve == 0.0 and tr.last.turn_rate == 0.0)
+               else tr.last.at(t - tr.t) for tr in self._tracks.values() if t - tr.t <= limit]
+        out.sort(key=_track_id)
+        return out
 
     def active(self, t: float) -> list[EllipseObstacle]:
         """The obstacles at time `t`: live tracks extrapolated to `t`, touching ones merged.
@@ -242,7 +253,7 @@ class ObstacleTracks:
         if obs == self._last_obs:                   # the same tracks at the same place: same answer
             self.counters["merged"] += self._last_merged
             return list(self._last_out)
-        groups = touching_groups(obs, self.merge_margin_m, self._pairs, self._clearances)
+        groups = self._groups(obs)
         out = []
         live = set()
         for group in groups:
