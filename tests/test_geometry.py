@@ -167,3 +167,84 @@ def test_touching_groups_with_its_caches_are_the_brute_force_groups_on_moving_sc
             obs = [o._replace(north=o.north + dn, east=o.east + de, orientation=o.orientation + dphi,
                               a=o.a + abs(da), b=o.b + abs(da))
                    for o, (dn, de, dphi, da) in zip(obs, moves)]
+
+
+# --- the daemon's touching groups, kept across calls (TouchingGroups) -------------------------
+def test_touching_groups_kept_across_calls_are_the_brute_force_groups_on_moving_scenes():
+    """TouchingGroups call after call, while some ellipses move (some drift through tangency),
+    others stay exactly where they were, the list is reordered or loses an obstacle: every
+    call gives exactly the brute-force groups."""
+    from usv_companion.core.enclosing import TouchingGroups
+    rng = np.random.default_rng(17)
+    for _ in range(200):
+        margin = float(rng.choice([0.0, 0.25]))
+        obs: list = []
+        for k in range(int(rng.integers(2, 14))):
+            if obs and rng.random() < 0.5:
+                obs.append(_at_threshold(rng, obs[int(rng.integers(len(obs)))], k, margin))
+            else:
+                a = rng.uniform(0.3, 3.0)
+                obs.append(EllipseObstacle(k, *rng.uniform(-6.0, 6.0, 2), a, a * rng.uniform(0.1, 1.0),
+                                           rng.uniform(-math.pi, math.pi)))
+        step = 10.0 ** rng.uniform(-7, -1)
+        moves = {o.id: (*(step * rng.standard_normal(2)), 0.1 * step * rng.standard_normal(),
+                        step * rng.standard_normal() * rng.integers(0, 2)) for o in obs if rng.random() < 0.6}
+        groups = TouchingGroups(margin)
+        for _ in range(8):
+            assert groups(obs) == _brute_force_groups(obs, margin)
+            obs = [o._replace(north=o.north + dn, east=o.east + de, orientation=o.orientation + dphi,
+                              a=o.a + abs(da), b=o.b + abs(da)) if (dn, de, dphi, da) != (0, 0, 0, 0) else o
+                   for o in obs for dn, de, dphi, da in [moves.get(o.id, (0, 0, 0, 0))]]
+            if rng.random() < 0.2:
+                rng.shuffle(obs)
+            if rng.random() < 0.1 and len(obs) > 2:
+                obs = obs[1:]
+
+
+def test_touching_groups_kept_across_calls_answer_a_moved_obstacle_afresh():
+    """The memory is keyed by the ellipses as they were: a row left where it was keeps its
+    group from memory (no test runs), the same answer as a fresh call; a member moved away
+    splits it, moved back joins it again, and each answer is a fresh call's."""
+    import usv_companion.core.enclosing as enclosing
+    from usv_companion.core.enclosing import TouchingGroups, touching_groups
+    row = [EllipseObstacle(i + 1, 0.0, 1.9 * i, 1.0, 1.0, 0.0) for i in range(4)]    # 0.1 m overlaps
+    boat = EllipseObstacle(9, 10.0, 0.0, 1.0, 0.5, 0.0)
+    groups = TouchingGroups(0.0)
+    assert groups(row + [boat]) == [[0, 1, 2, 3], [4]]
+    tests = []
+    real = enclosing._frame_distance
+
+    def counted(e1, e2):
+        tests.append((e1.id, e2.id))
+        return real(e1, e2)
+    enclosing._frame_distance = counted
+    try:
+        for _ in range(3):                                      # the row stays, the boat passes far off
+            boat = boat._replace(east=boat.east + 0.5)
+            assert groups(row + [boat]) == [[0, 1, 2, 3], [4]]
+        assert tests == []                                      # all from memory
+        away = row[:2] + [row[2]._replace(east=row[2].east + 0.5)] + row[3:]
+        assert groups(away + [boat]) == [[0, 1], [2, 3], [4]]
+        assert {2, 3} & {i for pair in tests for i in pair}     # the moved member's pairs were tested
+        assert touching_groups(away + [boat]) == [[0, 1], [2, 3], [4]]
+        assert groups(row + [boat]) == [[0, 1, 2, 3], [4]]      # back where it was: joined again
+    finally:
+        enclosing._frame_distance = real
+
+
+def test_touching_groups_kept_across_calls_fall_back_on_repeated_or_non_finite_ids():
+    """Ids that repeat (or are not numbers) cannot key the memory: those calls are plain
+    `touching_groups` ones, call after call while the ellipses move."""
+    from usv_companion.core.enclosing import TouchingGroups, touching_groups
+    rng = np.random.default_rng(5)
+    groups = TouchingGroups(0.0)
+    chain = [EllipseObstacle(i % 3, 0.0, 1.9 * i, 1.0, 1.0, 0.0) for i in range(6)]   # ids 0, 1, 2 twice
+    for _ in range(40):
+        assert groups(chain) == touching_groups(chain)
+        k = int(rng.integers(len(chain)))
+        chain[k] = chain[k]._replace(east=chain[k].east + rng.choice([-0.3, 0.3]))
+    far = [chain[0], chain[1]._replace(east=50.0), chain[2]._replace(id=float("nan"))]
+    assert groups(far) == touching_groups(far) == [[0], [1], [2]]
+    lost = [chain[0]._replace(east=0.0), chain[1]._replace(east=1.9), chain[2]._replace(north=math.inf, id=7)]
+    assert groups(lost) == touching_groups(lost) == [[0, 1], [2]]          # a lost fix: not swept
+    assert groups([]) == [] and groups(chain[:1]) == [[0]]

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from usv_companion.core.enclosing import boundary_points, enclose_ellipses_warm, touching_groups
 from usv_companion.core.group_enclosures import GroupEnclosures, carried_along, grown_axes, member_clearances
@@ -126,3 +127,83 @@ def test_merged_ellipses_hold_their_members_over_many_steps_of_random_tracks():
                         assert worst_level(got, boundary_points(obs[i], 720)) <= 1e-9, (scene, step, obs[i].id)
         assert merged > 200                                     # the scenes did merge, and move
         assert tracks._enclosures.computed < merged             # ... and enclosures were carried
+
+
+# --- the warm enclosure's parts ----------------------------------------------------------------
+def test_cached_unit_circles_are_read_only_and_equal_to_fresh_ones():
+    from usv_companion.core.enclosing import _harmonics, _unit_circle
+    th = np.linspace(0.0, 2.0 * math.pi, 48, endpoint=False)
+    circle = _unit_circle(48)
+    assert _unit_circle(48) is circle
+    assert np.array_equal(circle, np.vstack([np.cos(th), np.sin(th)]))
+    assert not circle.flags.writeable and not _harmonics(360).flags.writeable
+    assert np.array_equal(_harmonics(48)[1:3], circle)
+    try:
+        circle[0, 0] = 2.0
+    except ValueError:
+        pass
+    assert _unit_circle(48)[0, 0] == 1.0
+
+
+def test_reaches_of_all_members_are_each_members_reach_and_bound_its_farthest_point():
+    """`_reaches` is `_reach` for every member at once (up to rounding), and each is at least
+    the member's farthest level-radius in the reference ellipse (its boundary densely sampled)."""
+    from usv_companion.core.enclosing import _reach, _reaches
+    rng = np.random.default_rng(31)
+    for _ in range(200):
+        members = tuple(E(i, *rng.uniform(-3, 3, 2), a=rng.uniform(0.2, 3), b=rng.uniform(0.1, 0.2) * 3,
+                          phi=rng.uniform(-4, 4)) for i in range(int(rng.integers(1, 6))))
+        ref = E(0, *rng.uniform(-1, 1, 2), a=rng.uniform(2, 6), b=rng.uniform(0.5, 2), phi=rng.uniform(-4, 4))
+        got = _reaches(members, ref)
+        assert got == pytest.approx([_reach(ob, ref) for ob in members], rel=1e-12, abs=1e-12)
+        for ob, bound in zip(members, got):
+            assert math.sqrt(worst_level(ref, boundary_points(ob, 20000)) + 1.0) <= bound + 1e-12
+
+
+def test_the_closed_form_fit_is_the_lapack_one_up_to_rounding():
+    """`_fitted_ellipse` gives what `_centre_and_shape` then `_holding_every_point` give."""
+    from usv_companion.core.enclosing import (_centre_and_shape, _fitted_ellipse, _holding_every_point,
+                                              _initial_weights, _khachiyan_weights)
+    rng = np.random.default_rng(32)
+    for _ in range(200):
+        pts = rng.standard_normal((int(rng.integers(4, 200)), 2)) * rng.uniform(0.05, 3.0, 2)
+        pts = pts @ np.array([[1.0, rng.uniform(-1, 1)], [0.0, 1.0]]) + rng.uniform(-50, 50, 2)
+        mean = pts.mean(axis=0)
+        scale = float(np.max(np.abs(pts - mean)))
+        q = (pts - mean) / scale
+        u, _ = _khachiyan_weights(q, 1e-3, 5000, _initial_weights(q))
+        c, shape = _centre_and_shape(q, u)
+        n, e, a, b, phi = _holding_every_point(q, c, shape, mean, scale)
+        got = _fitted_ellipse(q, u, mean, scale)
+        assert got[:4] == pytest.approx((n, e, a, b), rel=1e-9, abs=1e-9 * scale)
+        if a > 1.01 * b:                                        # orientation: only where it is defined
+            assert abs(math.remainder(got[4] - phi, math.pi)) < 1e-7
+
+
+def test_a_warm_enclosure_is_the_one_the_weights_give_up_to_rounding_and_holds_every_member():
+    """From an earlier call's weights, the warm path (first iteration as a quadratic form,
+    closed-form fit, `_reaches`) gives the enclosure `enclose_ellipses`' steps give from the
+    same weights, up to rounding, and it holds every member."""
+    from usv_companion.core.enclosing import (_centre_and_shape, _holding_every_point, _khachiyan_weights,
+                                              _reach, _stacked_boundary_points)
+    rng = np.random.default_rng(33)
+    for _ in range(100):
+        k = int(rng.integers(2, 6))
+        members = tuple(E(i, *rng.uniform(-3, 3, 2), a=rng.uniform(0.5, 3), b=rng.uniform(0.3, 0.5),
+                          phi=rng.uniform(-3, 3)) for i in range(k))
+        start = enclose_ellipses_warm(members).weights
+        moved = tuple(ob._replace(north=ob.north + 0.03 * rng.standard_normal()) for ob in members)
+        fit = enclose_ellipses_warm(moved, start=start)
+        pts = _stacked_boundary_points(moved, 48)
+        mean = pts.mean(axis=0)
+        scale = float(np.max(np.abs(pts - mean)))
+        q = (pts - mean) / scale
+        u, _ = _khachiyan_weights(q, 1e-3, 5000, start)         # the first iteration by the inverse
+        assert np.allclose(u, fit.weights, rtol=1e-9, atol=1e-12)
+        n, e, a, b, phi = _holding_every_point(q, *_centre_and_shape(q, u), mean, scale)
+        merged = E(0, n, e, a, b, phi)
+        grow = max(1.0, max(_reach(ob, merged) for ob in moved))
+        assert (fit.ellipse.north, fit.ellipse.east, fit.ellipse.a, fit.ellipse.b) == pytest.approx(
+            (n, e, a * grow, b * grow), rel=1e-9, abs=1e-9)
+        for ob in moved:
+            assert worst_level(fit.ellipse, boundary_points(ob, 720)) <= 1e-9

@@ -434,3 +434,17 @@ def test_enclose_ellipses_random_groups():
         merged = enclose_ellipses(members)
         assert merged.id == 0 and all(encloses(merged, ob) for ob in members)
         assert merged.a >= merged.b > 0
+
+
+def test_a_track_without_rates_is_extrapolated_as_its_report_itself():
+    """A moored boat (no velocity, no turn rate) extrapolates to an equal ellipse at any time:
+    `extrapolated` gives the report object itself, so that the next step's comparisons stop at
+    identity; a track with rates is moved as `at` moves it."""
+    tr = ObstacleTracks()
+    tr.update("dialect", 1, E(1, 0.0, 0.0, 1.0, 0.5), 0.0, True)
+    tr.update("dialect", 2, E(2, 5.0, 0.0, 1.0, 0.5, vn=1.0, w=0.1), 0.0, True)
+    first = tr.extrapolated(0.5)
+    again = tr.extrapolated(1.0)
+    assert first[0] is again[0] and first[0] == E(1, 0.0, 0.0, 1.0, 0.5).at(1.0)
+    assert again[1] == E(2, 5.0, 0.0, 1.0, 0.5, vn=1.0, w=0.1).at(1.0)
+    assert [ob.id for ob in again] == [1, 2]
