@@ -172,8 +172,8 @@ def test_touching_groups_with_its_caches_are_the_brute_force_groups_on_moving_sc
 # --- the daemon's touching groups, kept across calls (TouchingGroups) -------------------------
 def test_touching_groups_kept_across_calls_are_the_brute_force_groups_on_moving_scenes():
     """TouchingGroups call after call, while some ellipses move (some drift through tangency),
-    others stay exactly where they were, the list is reordered or loses an obstacle: every
-    call gives exactly the brute-force groups."""
+    others stay exactly where they were, one starts or stops moving, the list is reordered or
+    loses an obstacle: every call gives exactly the brute-force groups."""
     from usv_companion.core.enclosing import TouchingGroups
     rng = np.random.default_rng(17)
     for _ in range(200):
@@ -190,14 +190,17 @@ def test_touching_groups_kept_across_calls_are_the_brute_force_groups_on_moving_
         moves = {o.id: (*(step * rng.standard_normal(2)), 0.1 * step * rng.standard_normal(),
                         step * rng.standard_normal() * rng.integers(0, 2)) for o in obs if rng.random() < 0.6}
         groups = TouchingGroups(margin)
-        for _ in range(8):
+        for _ in range(12):
             assert groups(obs) == _brute_force_groups(obs, margin)
             obs = [o._replace(north=o.north + dn, east=o.east + de, orientation=o.orientation + dphi,
                               a=o.a + abs(da), b=o.b + abs(da)) if (dn, de, dphi, da) != (0, 0, 0, 0) else o
                    for o in obs for dn, de, dphi, da in [moves.get(o.id, (0, 0, 0, 0))]]
-            if rng.random() < 0.2:
+            if rng.random() < 0.2:                              # one starts or stops moving
+                k = int(obs[int(rng.integers(len(obs)))].id)
+                moves.pop(k, None) if k in moves else moves.update({k: (step, -step, 0.0, 0.0)})
+            if rng.random() < 0.1:
                 rng.shuffle(obs)
-            if rng.random() < 0.1 and len(obs) > 2:
+            if rng.random() < 0.05 and len(obs) > 2:
                 obs = obs[1:]
 
 
@@ -248,3 +251,36 @@ def test_touching_groups_kept_across_calls_fall_back_on_repeated_or_non_finite_i
     lost = [chain[0]._replace(east=0.0), chain[1]._replace(east=1.9), chain[2]._replace(north=math.inf, id=7)]
     assert groups(lost) == touching_groups(lost) == [[0, 1], [2]]          # a lost fix: not swept
     assert groups([]) == [] and groups(chain[:1]) == [[0]]
+
+
+def test_touching_groups_kept_across_calls_when_a_vessel_stops_against_a_moored_one():
+    """A vessel closes on a moored boat call after call (its pair tested or carried each call,
+    the moored one's other pairs from memory) and stops just touching it (tangent: no
+    clearance to carry) while another vessel keeps moving far off: the stop is answered from
+    the outcome at the vessel's last position (no exact test), and it is that fresh outcome,
+    not the one of the pair before the vessel moved."""
+    import usv_companion.core.enclosing as enclosing
+    from usv_companion.core.enclosing import TouchingGroups, touching_groups
+    moored = EllipseObstacle(1, 0.0, 0.0, 1.0, 1.0, 0.0)
+    far = EllipseObstacle(3, 50.0, 0.0, 1.0, 0.5, 0.0)
+    groups = TouchingGroups(0.0)
+    for k in range(10):                                          # 2.45 m to 2 m: apart, then tangent
+        vessel = EllipseObstacle(2, 0.0, 2.0 + 0.05 * (9 - k), 2.0, 1.0, 0.0)     # beam 1 m east
+        far = far._replace(north=far.north + 0.3)
+        obs = [moored, vessel, far]
+        assert groups(obs) == touching_groups(obs)
+    assert vessel.east == 2.0
+    assert touching_groups([moored, vessel, far]) == [[0, 1], [2]]
+    tests = []
+    real = enclosing._frame_distance
+
+    def counted(e1, e2):
+        tests.append((e1.id, e2.id))
+        return real(e1, e2)
+    enclosing._frame_distance = counted
+    try:
+        far = far._replace(north=far.north + 0.3)               # the vessel stopped
+        assert groups([moored, vessel, far]) == [[0, 1], [2]]
+        assert tests == []
+    finally:
+        enclosing._frame_distance = real

@@ -513,8 +513,8 @@ class TouchingGroups:
     """`touching_groups` (Section 2.3: obstacles "in close contact" are enclosed as one) for a
     caller that asks again and again about obstacles most of which have not moved since its
     last call (the daemon's tracks at every control step: moored boats re-reported where they
-    were), at a fixed `margin`: the same groups, at a cost mostly in numpy and growing with
-    the pairs that moved rather than with all near pairs.
+    were), at a fixed `margin`: the same groups, at a cost that grows with the obstacles that
+    moved rather than with all near pairs.
 
     The pairs whose bounding circles (radius a + margin) meet are found by a sort and sweep on
     north, and the circle test is `touching_groups'`, in the same floating-point operations;
@@ -522,13 +522,18 @@ class TouchingGroups:
     north - a first: `overlaps` is exact only up to rounding in its orientation). A pair's
     outcome depends on the two ellipses alone (centre, semi-axes, orientation), so a pair
     whose two ellipses are exactly those of the last call has the last call's outcome, kept by
-    the pair's ids (ids must be unique; with repeated or non-finite ones a call is a plain
-    `touching_groups`). A pair that moved keeps its outcome while it moved less than its
+    the ranks of the pair's ids (ids must be unique and the ellipses finite; else a call is a
+    plain `touching_groups`). A pair that moved keeps its outcome while it moved less than its
     clearance (`_carried`'s rule and bound, for all such pairs at once), else it is tested
     exactly (`_tested`), and only while its two lie in different groups so far, as in
-    `touching_groups`. The components of the touching pairs of unmoved obstacles are kept
-    while those pairs and the ids are as they were. Outcomes are kept for the pairs tested or
-    reused in this call, clearances for those whose clearance still holds.
+    `touching_groups`.
+
+    The components of the touching pairs of obstacles that did not move are kept; while the
+    same obstacles (by index and id) move call after call and the others stay exactly where
+    they were, a call compares the obstacles with the last call's (the same objects stop it at
+    identity: `ObstacleTracks.extrapolated`), updates the moved ones' shapes and looks only at
+    the pairs with a moved obstacle, on top of the kept components. Otherwise it sweeps all
+    pairs, with the outcomes and clearances it kept, and keeps the components anew.
     """
 
     def __init__(self, margin: float = 0.0):
@@ -537,20 +542,21 @@ class TouchingGroups:
         self._forget()
 
     def _forget(self) -> None:
-        """Drop what the last call left (outcomes, clearances, the unmoved pairs' components).
-
-        Pairs are keyed i * n + j, i < j the ranks of their ids in the last call (n of them)."""
-        self._ids = np.empty(0)                  # last call's ids, ascending
-        self._shapes = np.empty((0, 5))          # their (north, east, a, b, orientation)
-        self._known = np.empty(0, np.int64)      # pairs with an outcome, ascending
-        self._hits = np.empty(0, bool)           # ... and the outcomes
-        self._cleared = np.empty(0, np.int64)    # pairs with a clearance, ascending
-        self._tested_as = np.empty((0, 10))      # ... the two shapes, lower id first, when tested
-        self._cleared_hits = np.empty(0, bool)   # ... the outcome then
-        self._clearance = np.empty(0)            # ... and the clearance (m)
-        self._base_ids: Optional[np.ndarray] = None     # the unmoved pairs' components: for these ids
-        self._base_edges = np.empty(0, np.int64)        # ... and these touching pairs (i * n + j, obs order)
-        self._base_roots: list[int] = []                # ... each index's smallest member
+        """Drop what the last call left. Pairs are keyed i * n + j, i < j the ranks of their
+        ids in the last call (n of them), in two parts: pairs of obstacles that did not move at
+        the last sweep of all pairs (kept since: those obstacles have not moved) and the others
+        (the last call's). Outcomes: a row (hit); clearances: the two shapes when tested
+        (north, east, a, b, orientation; lower id first), the outcome and the clearance (m)."""
+        self._obs: Optional[list[EllipseObstacle]] = None   # last call's obstacles
+        self._ids = np.empty(0)                  # their ids, ascending
+        self._by_id = np.empty(0, np.int64)      # ... the index of each in obs
+        self._rank = np.empty(0, np.int64)       # the rank of each index's id
+        self._shapes = np.empty((0, 5))          # their shapes, in obs order
+        self._moved: list[int] = []              # the indices that moved at the last sweep of all
+        self._still = (_PairTable(1), _PairTable(12))       # outcomes, clearances: pairs that stayed
+        self._moving = (_PairTable(1), _PairTable(12))      # ... and pairs with a moved obstacle
+        self._roots: list[int] = []              # each index's smallest member, pairs that stayed
+        self._groups: tuple[list[int], list[int], list[int]] = ([], [], [])   # the last answer: indices, starts, ends
 
     def __call__(self, obs: list[EllipseObstacle]) -> list[list[int]]:
         """Indices of `obs` grouped into connected components of the `overlaps` relation at
@@ -560,85 +566,123 @@ class TouchingGroups:
         if n < 2:
             self._forget()
             return [[0]] if n else []
+        moved = self._moved_again(obs)
+        if moved is None:
+            return self._sweep_all(obs)
+        if not moved:
+            self._obs = obs
+            return self._last_answer()
+        return self._sweep_moved(obs, moved)
+
+    def _moved_again(self, obs: list[EllipseObstacle]) -> Optional[list[int]]:
+        """The indices of `obs` whose shape differs from the last call's, if the ids are the
+        last call's in the same order and those indices are the ones that moved at the last
+        sweep of all pairs (or none moved); else None."""
+        last = self._obs
+        if last is None or len(last) != len(obs):
+            return None
+        moved = []
+        for k, (ob, was) in enumerate(zip(obs, last)):
+            if ob is not was:
+                if ob.id != was.id:
+                    return None
+                if ob[1:6] != was[1:6]:
+                    moved.append(k)
+        return moved if not moved or moved == self._moved else None
+
+    def _sweep_all(self, obs: list[EllipseObstacle]) -> list[list[int]]:
+        """Every near pair: outcomes and clearances from memory where they hold, tested
+        otherwise; the components of the pairs that stayed kept for the next calls."""
+        n = len(obs)
         width = len(EllipseObstacle._fields)
         table = np.fromiter(itertools.chain.from_iterable(obs), float, count=width * n).reshape(n, width)
-        ids, north, east, axis = table[:, 0], table[:, 1], table[:, 2], table[:, 3]
+        ids = table[:, 0]
         by_id = np.argsort(ids, kind="stable")
         sorted_ids = ids[by_id]
         if not (np.all(np.isfinite(table[:, :6])) and np.all(sorted_ids[1:] > sorted_ids[:-1])):
             self._forget()
             return touching_groups(obs, self.margin, None, self._clearances)
-        shapes = table[:, 1:6]
-        i, j = self._near_pairs(north, east, axis)
+        shapes = np.ascontiguousarray(table[:, 1:6])
         rank = np.empty(n, np.int64)
         rank[by_id] = np.arange(n)
-        lower = rank[i] < rank[j]
-        lo, hi = np.where(lower, i, j), np.where(lower, j, i)      # lower id first
-        pair = rank[lo] * n + rank[hi]                             # this call's key of each pair
+        i, j, lo, hi, pair = self._near_pairs(shapes, rank)
         # the last call's memory of each pair: its outcome if both ellipses are as they were,
         # its clearance if it had one
         count = len(self._ids)
         last = np.minimum(np.searchsorted(self._ids, ids), max(count - 1, 0))
         present = self._ids[last] == ids if count else np.zeros(n, bool)
-        same = present & np.all(self._shapes[last] == shapes, axis=1) if count else present
+        if count:
+            same = present & np.all(self._shapes[self._by_id][last] == shapes, axis=1)
+        else:
+            same = present
         unmoved = same[i] & same[j]
         old = last[lo] * count + last[hi]
+        outcomes = self._still[0].join(self._moving[0])
+        clearances = self._still[1].join(self._moving[1])
         hit = np.zeros(len(i), bool)
-        known = np.zeros(len(i), bool)
-        both = present[i] & present[j]
-        _recall(self._known, old, unmoved, known, hit, self._hits)
-        entry = np.full(len(i), -1)
-        _recall(self._cleared, old, both, np.zeros(len(i), bool), entry, np.arange(len(self._cleared)))
-        carried = self._carried(entry, shapes[lo], shapes[hi])
+        at = np.where(unmoved, outcomes.find(old), -1)
+        known = at >= 0
+        hit[known] = outcomes.rows[at[known], 0] > 0.0
+        entry = np.where(present[i] & present[j], clearances.find(old), -1)
+        carried = self._carried(clearances, entry, shapes[lo], shapes[hi])
         fresh = carried & ~known
-        hit[fresh] = self._cleared_hits[entry[fresh]]
+        hit[fresh] = clearances.rows[entry[fresh], 10] > 0.0
         known |= carried
-        # pairs of unmoved obstacles without an outcome yet: tested, then their components
         new_keys: list[int] = []
         new_rows: list[tuple] = []
-        for x in np.flatnonzero(unmoved & ~known).tolist():
+        for x in np.flatnonzero(unmoved & ~known).tolist():      # unmoved pairs new to the memory
             hit[x] = self._test(obs, int(i[x]), int(j[x]), int(lo[x]), int(pair[x]), new_keys, new_rows)
             known[x] = True
         touching = unmoved & hit
-        edges = np.sort(np.minimum(i[touching], j[touching]) * n + np.maximum(i[touching], j[touching]))
-        if not (self._base_ids is not None and np.array_equal(self._base_ids, ids)
-                and np.array_equal(self._base_edges, edges)):
-            self._base_ids, self._base_edges = ids.copy(), edges
-            self._base_roots = _smallest_members(n, (edges // n).tolist(), (edges % n).tolist())
-        parent = list(self._base_roots)
-        # pairs with a moved obstacle: those carried join at once, the rest are tested while
-        # their two lie in different groups
-        moved = ~unmoved
-        for a, b in zip(i[moved & hit].tolist(), j[moved & hit].tolist()):
-            a, b = _root(parent, a), _root(parent, b)
-            if a != b:
-                parent[max(a, b)] = min(a, b)
-        for x in np.flatnonzero(moved & ~known).tolist():
-            ix, jx = int(i[x]), int(j[x])
-            a, b = _root(parent, ix), _root(parent, jx)
-            if a == b:
-                continue
-            known[x] = True
-            if self._test(obs, ix, jx, int(lo[x]), int(pair[x]), new_keys, new_rows):
-                hit[x] = True
-                parent[max(a, b)] = min(a, b)
-        self._remember(sorted_ids, shapes[by_id], pair, known, hit, carried, entry, new_keys, new_rows)
-        roots = np.array(parent)
-        while True:                                                # every index to its root
-            up = roots[roots]
-            if np.array_equal(up, roots):
-                break
-            roots = up
-        members = np.argsort(roots, kind="stable")
-        cuts = (np.flatnonzero(np.diff(roots[members])) + 1).tolist()
-        flat = members.tolist()
-        return [flat[s:e] for s, e in zip([0] + cuts, cuts + [n])]
+        self._roots = _smallest_members(n, np.minimum(i[touching], j[touching]).tolist(),
+                                        np.maximum(i[touching], j[touching]).tolist())
+        parent = list(self._roots)
+        _join_and_test(self, obs, parent, i, j, lo, pair, ~unmoved, hit, known, new_keys, new_rows)
+        kept = clearances.take(entry[carried], pair[carried]).join(_PairTable.of(new_keys, new_rows, 12))
+        outcome = _PairTable.of(pair[known], hit[known, None].astype(float), 1)
+        stayed, kept_stayed = _both_of(outcome.keys, n, same[by_id]), _both_of(kept.keys, n, same[by_id])
+        self._still = (outcome.where(stayed), kept.where(kept_stayed))
+        self._moving = (outcome.where(~stayed), kept.where(~kept_stayed))
+        self._obs, self._ids, self._by_id, self._rank, self._shapes = obs, sorted_ids, by_id, rank, shapes
+        self._moved = np.flatnonzero(~same).tolist()
+        return self._answer(parent)
 
-    def _near_pairs(self, north: np.ndarray, east: np.ndarray, axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(i, j): the pairs whose bounding circles meet by `touching_groups`' test, i the later
-        in the order by north - a. Swept on north over intervals padded far beyond rounding, so
-        that the circle test alone decides."""
-        n = len(north)
+    def _sweep_moved(self, obs: list[EllipseObstacle], moved: list[int]) -> list[list[int]]:
+        """The near pairs with a moved obstacle, on top of the kept components: the others'
+        ellipses and outcomes are the last call's."""
+        n = len(obs)
+        shapes = self._shapes.copy()
+        shapes[moved] = [obs[k][1:6] for k in moved]
+        if not np.all(np.isfinite(shapes[moved])):
+            return self._sweep_all(obs)
+        rank = self._rank
+        i, j, lo, hi, pair = self._near_pairs(shapes, rank)
+        mask = np.zeros(n, bool)
+        mask[moved] = True
+        sel = mask[i] | mask[j]
+        i, j, lo, hi, pair = i[sel], j[sel], lo[sel], hi[sel], pair[sel]
+        clearances = self._moving[1]
+        entry = clearances.find(pair)
+        carried = self._carried(clearances, entry, shapes[lo], shapes[hi])
+        hit = np.zeros(len(i), bool)
+        hit[carried] = clearances.rows[entry[carried], 10] > 0.0
+        known = carried.copy()
+        new_keys: list[int] = []
+        new_rows: list[tuple] = []
+        parent = list(self._roots)
+        _join_and_test(self, obs, parent, i, j, lo, pair, np.ones(len(i), bool), hit, known, new_keys, new_rows)
+        kept = clearances.take(entry[carried], pair[carried]).join(_PairTable.of(new_keys, new_rows, 12))
+        self._moving = (_PairTable.of(pair[known], hit[known, None].astype(float), 1), kept)
+        self._obs, self._shapes = obs, shapes
+        return self._answer(parent)
+
+    def _near_pairs(self, shapes: np.ndarray, rank: np.ndarray) -> tuple[np.ndarray, ...]:
+        """(i, j, lower, higher, key) of the pairs whose bounding circles meet by
+        `touching_groups`' test: i the later in the order by north - a, lower and higher the
+        pair by id, key its rank key. Swept on north over intervals padded far beyond rounding,
+        so that the circle test alone decides."""
+        n = len(shapes)
+        north, east, axis = shapes[:, 0], shapes[:, 1], shapes[:, 2]
         reach = axis + self.margin
         key = north - axis
         order = np.argsort(key, kind="stable")
@@ -651,22 +695,26 @@ class TouchingGroups:
         i, j = order[second], order[first]
         dn, de, r = north[i] - north[j], east[i] - east[j], reach[i] + reach[j]
         near = dn * dn + de * de <= r * r
-        return i[near], j[near]
+        i, j = i[near], j[near]
+        lower = rank[i] < rank[j]
+        lo, hi = np.where(lower, i, j), np.where(lower, j, i)
+        return i, j, lo, hi, rank[lo] * n + rank[hi]
 
-    def _carried(self, entry: np.ndarray, lower: np.ndarray, higher: np.ndarray) -> np.ndarray:
+    def _carried(self, clearances: "_PairTable", entry: np.ndarray, lower: np.ndarray,
+                 higher: np.ndarray) -> np.ndarray:
         """Which pairs keep the outcome of their clearance `entry` (-1: none): `_carried`'s rule,
         on the pairs' shapes now (lower id first, rows of north, east, a, b, orientation)."""
         ok = entry >= 0
         if not ok.any():
             return ok
-        then = self._tested_as[entry[ok]]
+        then = clearances.rows[entry[ok]]
         lower, higher = lower[ok], higher[ok]
         margin = self.margin
         axes = np.hstack([lower[:, 2:4], higher[:, 2:4]])
         amax, amin = axes.max(axis=1) + margin, axes.min(axis=1) + margin
-        moved = _moved_by_rows(then[:, :5], lower, margin) + _moved_by_rows(then[:, 5:], higher, margin)
+        moved = _moved_by_rows(then[:, :5], lower, margin) + _moved_by_rows(then[:, 5:10], higher, margin)
         with np.errstate(divide="ignore", invalid="ignore"):
-            holds = (amin > 0.0) & (moved < self._clearance[entry[ok]] - _ALLOW * amax * (1.0 + amax / amin))
+            holds = (amin > 0.0) & (moved < then[:, 11] - _ALLOW * amax * (1.0 + amax / amin))
         ok[ok] = holds
         return ok
 
@@ -678,43 +726,92 @@ class TouchingGroups:
         if clearance > 0.0:
             first, second = (oi, oj) if lower == i else (oj, oi)
             keys.append(key)
-            rows.append((*first[1:6], *second[1:6], hit, clearance))
+            rows.append((*first[1:6], *second[1:6], float(hit), clearance))
         return hit
 
-    def _remember(self, ids: np.ndarray, shapes: np.ndarray, pair: np.ndarray, known: np.ndarray,
-                  hit: np.ndarray, carried: np.ndarray, entry: np.ndarray, new_keys: list[int],
-                  new_rows: list[tuple]) -> None:
-        """This call's memory: ids and shapes by id, the outcomes found or reused, the
-        clearances carried and those of the pairs tested."""
-        keep = np.argsort(pair[known])
-        kept_as = self._tested_as[entry[carried]]
-        kept_hits = self._cleared_hits[entry[carried]]
-        kept_clearance = self._clearance[entry[carried]]
-        cleared = pair[carried]
-        if new_keys:
-            table = np.array(new_rows, dtype=float)
-            cleared = np.concatenate([cleared, np.array(new_keys, np.int64)])
-            kept_as = np.vstack([kept_as, table[:, :10]])
-            kept_hits = np.concatenate([kept_hits, table[:, 10] > 0.0])
-            kept_clearance = np.concatenate([kept_clearance, table[:, 11]])
-        by_key = np.argsort(cleared)
-        self._ids, self._shapes = ids, shapes
-        self._known, self._hits = pair[known][keep], hit[known][keep]
-        self._cleared, self._tested_as = cleared[by_key], kept_as[by_key]
-        self._cleared_hits, self._clearance = kept_hits[by_key], kept_clearance[by_key]
+    def _answer(self, parent: list[int]) -> list[list[int]]:
+        """The groups of the forest `parent` (each root its set's smallest index), kept."""
+        n = len(parent)
+        roots = np.array(parent)
+        while True:                                                # every index to its root
+            up = roots[roots]
+            if np.array_equal(up, roots):
+                break
+            roots = up
+        members = np.argsort(roots, kind="stable")
+        cuts = (np.flatnonzero(np.diff(roots[members])) + 1).tolist()
+        self._groups = (members.tolist(), [0] + cuts, cuts + [n])
+        return self._last_answer()
+
+    def _last_answer(self) -> list[list[int]]:
+        """The last answer, as new lists."""
+        flat, starts, ends = self._groups
+        return [flat[s:e] for s, e in zip(starts, ends)]
 
 
-def _recall(keys: np.ndarray, wanted: np.ndarray, where: np.ndarray, found: np.ndarray,
-            out: np.ndarray, values: np.ndarray) -> None:
-    """For the pairs `where` whose key `wanted` is in the ascending `keys`: found = True and
-    out = the value stored with that key."""
-    if not (len(keys) and where.any()):
-        return
-    idx = np.flatnonzero(where)
-    at = np.minimum(np.searchsorted(keys, wanted[idx]), len(keys) - 1)
-    match = keys[at] == wanted[idx]
-    found[idx[match]] = True
-    out[idx[match]] = values[at[match]]
+def _join_and_test(groups: TouchingGroups, obs: list[EllipseObstacle], parent: list[int], i: np.ndarray,
+                   j: np.ndarray, lo: np.ndarray, pair: np.ndarray, moving: np.ndarray, hit: np.ndarray,
+                   known: np.ndarray, keys: list[int], rows: list[tuple]) -> None:
+    """Join in `parent` (roots: smallest index) the `moving` pairs known to touch, then test
+    those without an outcome whose two lie in different groups so far (`touching_groups`' rule)."""
+    join = moving & hit
+    for a, b in zip(i[join].tolist(), j[join].tolist()):
+        a, b = _root(parent, a), _root(parent, b)
+        if a != b:
+            parent[max(a, b)] = min(a, b)
+    xs = np.flatnonzero(moving & ~known)
+    for x, ix, jx, lx, key in zip(xs.tolist(), i[xs].tolist(), j[xs].tolist(), lo[xs].tolist(), pair[xs].tolist()):
+        a, b = _root(parent, ix), _root(parent, jx)
+        if a == b:
+            continue
+        known[x] = True
+        if groups._test(obs, ix, jx, lx, key, keys, rows):
+            hit[x] = True
+            parent[max(a, b)] = min(a, b)
+
+
+def _both_of(keys: np.ndarray, n: int, flag: np.ndarray) -> np.ndarray:
+    """For pair keys i * n + j (ranks): whether `flag` (by rank) holds for both."""
+    return flag[keys // n] & flag[keys % n]
+
+
+class _PairTable:
+    """Rows of values keyed by pair (an int64 key each), keys ascending."""
+
+    def __init__(self, width: int, keys: Optional[np.ndarray] = None, rows: Optional[np.ndarray] = None):
+        self.keys = np.empty(0, np.int64) if keys is None else keys
+        self.rows = np.empty((0, width)) if rows is None else rows
+
+    @staticmethod
+    def of(keys, rows, width: int) -> "_PairTable":
+        """A table of these keys and rows (any order; keys distinct)."""
+        keys = np.asarray(keys, np.int64)
+        rows = np.asarray(rows, float).reshape(len(keys), width)
+        order = np.argsort(keys, kind="stable")
+        return _PairTable(width, keys[order], rows[order])
+
+    def find(self, wanted: np.ndarray) -> np.ndarray:
+        """The row of each wanted key, -1 where there is none."""
+        if not len(self.keys):
+            return np.full(len(wanted), -1)
+        at = np.minimum(np.searchsorted(self.keys, wanted), len(self.keys) - 1)
+        return np.where(self.keys[at] == wanted, at, -1)
+
+    def take(self, rows: np.ndarray, keys: np.ndarray) -> "_PairTable":
+        """These rows under new keys."""
+        return _PairTable.of(keys, self.rows[rows], self.rows.shape[1])
+
+    def where(self, mask: np.ndarray) -> "_PairTable":
+        return _PairTable(self.rows.shape[1], self.keys[mask], self.rows[mask])
+
+    def join(self, other: "_PairTable") -> "_PairTable":
+        """Both tables' rows (keys distinct between them; else `find` gives this one's)."""
+        if not len(other.keys):
+            return self
+        if not len(self.keys):
+            return other
+        return _PairTable.of(np.concatenate([self.keys, other.keys]), np.vstack([self.rows, other.rows]),
+                             self.rows.shape[1])
 
 
 def _moved_by_rows(old: np.ndarray, new: np.ndarray, margin: float) -> np.ndarray:
