@@ -39,7 +39,7 @@ ROWS = [
      "{:.2f} / {:.1f} / {:.1f}", "≤ 2 at 200"),
     ("tracks + merge_touching, all static, 10 / 50 / 200 tracks (ms/step)",
      ("merge_static_10_ms", "merge_static_50_ms", "merge_static_200_ms"), "{:.2f} / {:.2f} / {:.2f}", "≤ 2 at 200"),
-    ("of which `touching_groups`, harbour, 10 / 50 / 200 tracks (median ms/step)",
+    ("of which the touching groups, harbour, 10 / 50 / 200 tracks (median ms/step)",
      ("merge_10_groups_median_ms", "merge_50_groups_median_ms", "merge_200_groups_median_ms"),
      "{:.3f} / {:.3f} / {:.3f}", "-"),
     ("camera tracker 640×480 (fps)", ("tracker_640x480_fps",), "{:.0f}", "≥ 500"),

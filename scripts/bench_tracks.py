@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
 """Benchmark of the daemon's obstacle tracks with `merge_touching` (the real-boat mission's
 default): the time of `ObstacleTracks.active(t)` per 50 Hz control step at 10, 50 and 200
-tracks, and of the `touching_groups` call in it alone (timed on the same extrapolated tracks,
-with its own pair cache and clearances, on the steps where `active` calls it: the tracks
-moved); the rest is mostly the enclosing ellipses of groups with a moving member, computed
+tracks, and of the touching groups in it alone (`core.enclosing.TouchingGroups`, as `active`
+keeps one, timed on the same extrapolated tracks with its own memory, on the steps where
+`active` asks it: the tracks moved); the rest is mostly the enclosing ellipses of groups with
+a moving member, computed
 anew (warm-started) whenever carrying the last one along would grow it by more than
 merge_tolerance_m (`core.group_enclosures.GroupEnclosures`). Prints figures; asserts nothing.
 
@@ -29,7 +30,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from usv_companion.core.enclosing import touching_groups  # noqa: E402
+from usv_companion.core.enclosing import TouchingGroups  # noqa: E402
 from usv_companion.core.types import EllipseObstacle  # noqa: E402
 from usv_companion.daemon.tracks import ObstacleTracks  # noqa: E402
 
@@ -64,11 +65,10 @@ def harbour(n: int, seed: int = 0, moving_fraction: float = 0.3):
 def bench(n: int, seconds: float, margin: float = 0.2,
           moving_fraction: float = 0.3) -> tuple[float, float, float, float, int]:
     """(median, p99, mean) ms of one control step's `active(t)` with n tracks, and the median
-    ms of its `touching_groups` alone with the number of steps that call it."""
+    ms of its touching groups alone with the number of steps that ask them."""
     static, moving = harbour(n, moving_fraction=moving_fraction)
     tracks = ObstacleTracks(expire_after_s=3.0, merge_margin_m=margin)
-    pairs: dict = {}
-    clearances: dict = {}
+    grouped = TouchingGroups(margin)
     dt = 0.02
     samples, grouping = [], []
     last = None
@@ -86,7 +86,7 @@ def bench(n: int, seconds: float, margin: float = 0.2,
         obs = tracks.extrapolated(t)
         if obs != last:
             t0 = time.perf_counter()
-            touching_groups(obs, margin, pairs, clearances)
+            grouped(obs)
             grouping.append((time.perf_counter() - t0) * 1e3)
             last = obs
     samples.sort()
@@ -107,7 +107,7 @@ def main(argv=None) -> int:
             med, p99, mean, groups, calls = bench(n, args.seconds if n < 200 else max(args.seconds / 2, 1.0),
                                                   moving_fraction=frac)
             print(f"  {n:4d} tracks: median {med:8.3f} ms   p99 {p99:8.3f} ms   mean {mean:8.3f} ms"
-                  f"   (touching_groups alone: median {groups:6.3f} ms on {calls} steps)")
+                  f"   (touching groups alone: median {groups:6.3f} ms on {calls} steps)")
             out[f"{key}_{n}_ms"] = mean
             out[f"{key}_{n}_median_ms"] = med
             out[f"{key}_{n}_groups_median_ms"] = groups

@@ -173,10 +173,11 @@ def test_touching_groups_with_its_caches_are_the_brute_force_groups_on_moving_sc
 def test_touching_groups_kept_across_calls_are_the_brute_force_groups_on_moving_scenes():
     """TouchingGroups call after call, while some ellipses move (some drift through tangency),
     others stay exactly where they were, one starts or stops moving, the list is reordered or
-    loses an obstacle: every call gives exactly the brute-force groups."""
+    loses an obstacle: every call gives exactly the brute-force groups, swept in numpy
+    (numpy_from=0) or the plain way (a few obstacles, the default)."""
     from usv_companion.core.enclosing import TouchingGroups
     rng = np.random.default_rng(17)
-    for _ in range(200):
+    for scene in range(300):
         margin = float(rng.choice([0.0, 0.25]))
         obs: list = []
         for k in range(int(rng.integers(2, 14))):
@@ -189,7 +190,7 @@ def test_touching_groups_kept_across_calls_are_the_brute_force_groups_on_moving_
         step = 10.0 ** rng.uniform(-7, -1)
         moves = {o.id: (*(step * rng.standard_normal(2)), 0.1 * step * rng.standard_normal(),
                         step * rng.standard_normal() * rng.integers(0, 2)) for o in obs if rng.random() < 0.6}
-        groups = TouchingGroups(margin)
+        groups = TouchingGroups(margin, numpy_from=0 if scene % 3 else 80)
         for _ in range(12):
             assert groups(obs) == _brute_force_groups(obs, margin)
             obs = [o._replace(north=o.north + dn, east=o.east + de, orientation=o.orientation + dphi,
@@ -212,7 +213,7 @@ def test_touching_groups_kept_across_calls_answer_a_moved_obstacle_afresh():
     from usv_companion.core.enclosing import TouchingGroups, touching_groups
     row = [EllipseObstacle(i + 1, 0.0, 1.9 * i, 1.0, 1.0, 0.0) for i in range(4)]    # 0.1 m overlaps
     boat = EllipseObstacle(9, 10.0, 0.0, 1.0, 0.5, 0.0)
-    groups = TouchingGroups(0.0)
+    groups = TouchingGroups(0.0, numpy_from=0)
     assert groups(row + [boat]) == [[0, 1, 2, 3], [4]]
     tests = []
     real = enclosing._frame_distance
@@ -240,7 +241,7 @@ def test_touching_groups_kept_across_calls_fall_back_on_repeated_or_non_finite_i
     `touching_groups` ones, call after call while the ellipses move."""
     from usv_companion.core.enclosing import TouchingGroups, touching_groups
     rng = np.random.default_rng(5)
-    groups = TouchingGroups(0.0)
+    groups = TouchingGroups(0.0, numpy_from=0)
     chain = [EllipseObstacle(i % 3, 0.0, 1.9 * i, 1.0, 1.0, 0.0) for i in range(6)]   # ids 0, 1, 2 twice
     for _ in range(40):
         assert groups(chain) == touching_groups(chain)
@@ -263,7 +264,7 @@ def test_touching_groups_kept_across_calls_when_a_vessel_stops_against_a_moored_
     from usv_companion.core.enclosing import TouchingGroups, touching_groups
     moored = EllipseObstacle(1, 0.0, 0.0, 1.0, 1.0, 0.0)
     far = EllipseObstacle(3, 50.0, 0.0, 1.0, 0.5, 0.0)
-    groups = TouchingGroups(0.0)
+    groups = TouchingGroups(0.0, numpy_from=0)
     for k in range(10):                                          # 2.45 m to 2 m: apart, then tangent
         vessel = EllipseObstacle(2, 0.0, 2.0 + 0.05 * (9 - k), 2.0, 1.0, 0.0)     # beam 1 m east
         far = far._replace(north=far.north + 0.3)

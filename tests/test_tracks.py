@@ -448,3 +448,48 @@ def test_a_track_without_rates_is_extrapolated_as_its_report_itself():
     assert first[0] is again[0] and first[0] == E(1, 0.0, 0.0, 1.0, 0.5).at(1.0)
     assert again[1] == E(2, 5.0, 0.0, 1.0, 0.5, vn=1.0, w=0.1).at(1.0)
     assert [ob.id for ob in again] == [1, 2]
+
+
+def test_active_at_harbour_scale_gives_the_fresh_groups_and_holds_every_member():
+    """120 tracks (moored rows, vessels under way at 50 Hz extrapolation and 5 Hz reports): the
+    touching groups are kept in numpy across steps (`TouchingGroups`), and each step's output
+    is one ellipse per fresh group (`touching_groups` without memory), each merged one
+    holding its members (sampled boundaries, level <= 1e-9)."""
+    from usv_companion.core.enclosing import touching_groups
+    rng = np.random.default_rng(120)
+    side = 15.0 * math.sqrt(120)
+    moored, under_way, k = [], [], 1
+    while len(moored) < 84:
+        n0, e0, phi = *rng.uniform(-side / 2, side / 2, 2), rng.uniform(-1.5, 1.5)
+        a, b = rng.uniform(2.0, 4.0), rng.uniform(0.8, 1.5)
+        for j in range(int(rng.integers(2, 5))):
+            off = 2.0 * b * 0.98 * j
+            moored.append(E(k, n0 - off * math.sin(phi), e0 + off * math.cos(phi), a, b, phi))
+            k += 1
+    while len(moored) + len(under_way) < 120:
+        speed, course = rng.uniform(0.3, 1.5), rng.uniform(-math.pi, math.pi)
+        a = rng.uniform(2.0, 8.0)
+        under_way.append(E(k, *rng.uniform(-side / 2, side / 2, 2), a, a * rng.uniform(0.3, 0.5), course,
+                           speed * math.cos(course), speed * math.sin(course)))
+        k += 1
+    tr = ObstacleTracks(merge_margin_m=0.2)
+    merged = 0
+    for step in range(60):
+        t = 0.02 * step
+        if step % 25 == 0:
+            for ob in moored:
+                tr.update("chart", ob.id, ob, t, True)
+        if step % 10 == 0:
+            for ob in under_way:
+                tr.update("ais", ob.id, ob.at(t), t, True, True)
+        obs = tr.extrapolated(t)
+        out = {ob.id: ob for ob in tr.active(t)}
+        groups = touching_groups(obs, 0.2)
+        assert sorted(out) == sorted(obs[g[0]].id for g in groups)
+        for g in groups:
+            if len(g) > 1:
+                merged += 1
+                for i in g:
+                    assert float(levels(out[obs[g[0]].id], boundary_points(obs[i], 360)).max()) <= 1e-9
+    assert tr._groups._obs is not None                          # the numpy way
+    assert merged > 500

@@ -523,7 +523,10 @@ class TouchingGroups:
     outcome depends on the two ellipses alone (centre, semi-axes, orientation), so a pair
     whose two ellipses are exactly those of the last call has the last call's outcome, kept by
     the ranks of the pair's ids (ids must be unique and the ellipses finite; else a call is a
-    plain `touching_groups`). A pair that moved keeps its outcome while it moved less than its
+    plain `touching_groups` one, with this object's pair cache and clearances). Fewer than
+    `numpy_from` obstacles are grouped the plain way too: numpy's cost per call (some tens
+    of calls of a few microseconds) exceeds the Python sweep's below some 80 obstacles
+    (measured on the harbour scene of scripts/bench_tracks.py). A pair that moved keeps its outcome while it moved less than its
     clearance (`_carried`'s rule and bound, for all such pairs at once), else it is tested
     exactly (`_tested`), and only while its two lie in different groups so far, as in
     `touching_groups`.
@@ -536,9 +539,10 @@ class TouchingGroups:
     pairs, with the outcomes and clearances it kept, and keeps the components anew.
     """
 
-    def __init__(self, margin: float = 0.0):
-        self.margin = margin
-        self._clearances: dict = {}              # `touching_groups`' memory, for the plain calls
+    def __init__(self, margin: float = 0.0, numpy_from: int = 80):
+        self.margin, self.numpy_from = margin, numpy_from
+        self._pairs: dict = {}                   # `touching_groups`' memory, for the plain calls
+        self._clearances: dict = {}
         self._forget()
 
     def _forget(self) -> None:
@@ -563,9 +567,8 @@ class TouchingGroups:
         `margin`: `touching_groups(obs, margin)`, each group in increasing order, ordered by
         their smallest index."""
         n = len(obs)
-        if n < 2:
-            self._forget()
-            return [[0]] if n else []
+        if n < max(self.numpy_from, 2):
+            return self._plain(obs)
         moved = self._moved_again(obs)
         if moved is None:
             return self._sweep_all(obs)
@@ -573,6 +576,13 @@ class TouchingGroups:
             self._obs = obs
             return self._last_answer()
         return self._sweep_moved(obs, moved)
+
+    def _plain(self, obs: list[EllipseObstacle]) -> list[list[int]]:
+        """`touching_groups` with this object's pair cache and clearances; the memory of the
+        numpy calls is dropped (the next one sweeps all pairs)."""
+        if self._obs is not None:
+            self._forget()
+        return touching_groups(obs, self.margin, self._pairs, self._clearances)
 
     def _moved_again(self, obs: list[EllipseObstacle]) -> Optional[list[int]]:
         """The indices of `obs` whose shape differs from the last call's, if the ids are the
@@ -600,8 +610,7 @@ class TouchingGroups:
         by_id = np.argsort(ids, kind="stable")
         sorted_ids = ids[by_id]
         if not (np.all(np.isfinite(table[:, :6])) and np.all(sorted_ids[1:] > sorted_ids[:-1])):
-            self._forget()
-            return touching_groups(obs, self.margin, None, self._clearances)
+            return self._plain(obs)
         shapes = np.ascontiguousarray(table[:, 1:6])
         rank = np.empty(n, np.int64)
         rank[by_id] = np.arange(n)
