@@ -517,19 +517,15 @@ class TouchingGroups:
     moved rather than with all near pairs.
 
     The pairs whose bounding circles (radius a + margin) meet are found by a sort and sweep on
-    north, and the circle test is `touching_groups'`, in the same floating-point operations;
-    each pair is tested the way `touching_groups` tests it (the later one in the order by
-    north - a first: `overlaps` is exact only up to rounding in its orientation). A pair's
-    outcome depends on the two ellipses alone (centre, semi-axes, orientation), so a pair
-    whose two ellipses are exactly those of the last call has the last call's outcome, kept by
-    the ranks of the pair's ids (ids must be unique and the ellipses finite; else a call is a
-    plain `touching_groups` one, with this object's pair cache and clearances). Fewer than
-    `numpy_from` obstacles are grouped the plain way too: numpy's cost per call (some tens
-    of calls of a few microseconds) exceeds the Python sweep's below some 80 obstacles
-    (measured on the harbour scene of scripts/bench_tracks.py). A pair that moved keeps its outcome while it moved less than its
-    clearance (`_carried`'s rule and bound, for all such pairs at once), else it is tested
-    exactly (`_tested`), and only while its two lie in different groups so far, as in
-    `touching_groups`.
+    north in numpy, and the circle test is `touching_groups'`, in the same floating-point
+    operations; each pair is tested the way `touching_groups` tests it (the later one in the
+    order by north - a first: `overlaps` is exact only up to rounding in its orientation). A
+    pair's outcome depends on the two ellipses alone (centre, semi-axes, orientation), so a
+    pair whose two ellipses are exactly those of the last call has the last call's outcome,
+    kept by the ranks of the pair's ids. A pair that moved keeps its outcome while it moved
+    less than its clearance (`_carried`'s rule and bound, for all such pairs at once), else it
+    is tested exactly (`_tested`), and only while its two lie in different groups so far, as
+    in `touching_groups`.
 
     The components of the touching pairs of obstacles that did not move are kept; while the
     same obstacles (by index and id) move call after call and the others stay exactly where
@@ -537,6 +533,12 @@ class TouchingGroups:
     identity: `ObstacleTracks.extrapolated`), updates the moved ones' shapes and looks only at
     the pairs with a moved obstacle, on top of the kept components. Otherwise it sweeps all
     pairs, with the outcomes and clearances it kept, and keeps the components anew.
+
+    A call is a plain `touching_groups` one (with this object's pair cache and clearances)
+    when the ids repeat or an ellipse is not finite (they could not key the memory), and for
+    fewer than `numpy_from` obstacles: below some 80, numpy's cost per call (some tens of
+    calls of a few microseconds each) exceeds the Python sweep's (measured on the harbour
+    scene of scripts/bench_tracks.py).
     """
 
     def __init__(self, margin: float = 0.0, numpy_from: int = 80):
