@@ -9,7 +9,10 @@ import pytest
 from usv_companion.campaign.generate import draw_scene
 from usv_companion.config import load_scenario
 from usv_companion.core.geometry import signed_distance
+from usv_companion.core import pilot as pilot_module
 from usv_companion.core.obstacles import ObstacleSet
+from usv_companion.core.pilot import Pilot, PilotConfig, shield_horizons
+from usv_companion.core.planner import max_yaw_rate
 from usv_companion.core.shield import CollisionShield
 from usv_companion.core.types import EllipseObstacle
 from usv_companion.core.vessel import Vessel
@@ -126,3 +129,39 @@ def test_lagging_propellers_reach_less_far():
     lagging = shield(time_constant_s=0.5)
     assert lagging.clearance(AT_REST, (2.2, 2.2), wall, 1.0, (0.0, 0.0)) > prompt + 0.1
     assert lagging.clearance(AT_REST, (2.2, 2.2), wall, 1.0, (4.4, 0.0)) == pytest.approx(prompt)
+
+
+def test_the_shield_looks_ahead_at_least_a_quarter_turn():
+    """The check and escape horizons are the configured ones (1 s, 2 s) for the paper's
+    vessel, which turns a quarter in 0.84 s, and a quarter turn and twice that for a boat
+    that turns more slowly; a vessel that cannot turn keeps the configured ones."""
+    paper = Vessel()
+    rate = max_yaw_rate(paper)
+    assert 0.5 * math.pi / rate < 1.0
+    assert shield_horizons(paper, 1.0, 2.0) == (1.0, 2.0)
+    slow = dataclasses.replace(paper, separation_m=paper.separation_m / 4.0)
+    quarter = 0.5 * math.pi / max_yaw_rate(slow)
+    assert quarter > 1.0
+    assert shield_horizons(slow, 1.0, 2.0) == (quarter, 2.0 * quarter)
+    assert shield_horizons(slow, 10.0, 20.0) == (10.0, 20.0)
+    still = dataclasses.replace(paper, separation_m=0.0)
+    assert shield_horizons(still, 1.0, 2.0) == (1.0, 2.0)
+    pilot = Pilot(PilotConfig(vessel=slow))
+    assert (pilot.shield.check_s, pilot.shield.escape_s) == (quarter, 2.0 * quarter)
+
+
+def test_a_slow_turning_workboat_is_warned_in_time(tmp_path, monkeypatch):
+    """A campaign scene (seed 2, scene 871, crossing; generated, not stored; the first 25 s,
+    where it matters): a 2 m workboat, which needs 1.94 s for a quarter turn, turns among
+    three crossers while a fourth, spinning at 15 deg/s, closes at 0.8 m/s. Checked over the
+    configured 1 s, the shield takes over when no escape is clear any more (the best predicted
+    0.35 m inside) and the hull is hit; over a quarter turn it takes over in time."""
+    name, _ = draw_scene(2, 871, "crossing", tmp_path, k=145)
+    scenario = load_scenario(tmp_path / name)
+    scenario = dataclasses.replace(scenario, simulation=dataclasses.replace(scenario.simulation, duration_s=25.0))
+    assert shield_horizons(scenario.pilot.vessel, 1.0, 2.0)[0] > 1.9
+    clear = simulate(scenario, keep_log=False).metrics
+    assert not clear["collided"] and clear["clearance_m"] > 0.05 and clear["shield_fraction"] > 0.0
+    monkeypatch.setattr(pilot_module, "shield_horizons", lambda vessel, check_s, escape_s: (check_s, escape_s))
+    hit = simulate(scenario, keep_log=False).metrics
+    assert hit["collided"] and hit["collided_with"] == [1]

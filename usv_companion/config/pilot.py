@@ -196,8 +196,10 @@ PLANNER = Record(PlannerConfig, {
                         "where it runs into another obstacle (docs/planner.md, rule 15)"),
     "shield": Flag("safe mode: a propeller command predicted to meet a moving obstacle is replaced by "
                    "the clearest escape (docs/planner.md, rule 14)"),
-    "shield_check_s": Num("(0, 10]", "s", "safe mode: the shield checks the command held this long"),
-    "shield_escape_s": Num("(0, 10]", "s", "safe mode: the shield scores its escapes over this horizon"),
+    "shield_check_s": Num("(0, 10]", "s", "safe mode: the shield checks the command held this long "
+                          "(at least the vessel's quarter turn at its top yaw rate)"),
+    "shield_escape_s": Num("(0, 10]", "s", "safe mode: the shield scores its escapes over this horizon "
+                           "(at least twice the vessel's quarter turn)"),
     "shield_margin_m": Num("[0, 10]", "m", "safe mode: the shield keeps this far outside the inflated "
                            "ellipses"),
 }, checks=[NotBoth("inflation_m", "hull_margin_m")])

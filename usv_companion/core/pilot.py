@@ -20,7 +20,7 @@ from .allocation import allocate
 from .controller import ControllerConfig, SlidingModeController
 from .estimator import EstimatorConfig, StateEstimator
 from .model import body_accelerations, forces_to_wrench
-from .planner import Planner, PlannerConfig
+from .planner import Planner, PlannerConfig, max_yaw_rate
 from .shield import CollisionShield
 from .types import EllipseObstacle, Pose, Status, TargetState, ThrustCommand
 from .vessel import Vessel
@@ -47,9 +47,10 @@ class Pilot:
         self._saturated = False
         self._last: Optional[tuple[ThrustCommand, Status]] = None
         p = config.planner
+        check_s, escape_s = shield_horizons(v, p.shield_check_s, p.shield_escape_s)
         self.shield = (CollisionShield(v.model, v.separation_m, v.max_forward_n, v.max_reverse_n,
-                                       p.inflation_m + p.shield_margin_m, p.shield_check_s,
-                                       p.shield_escape_s, time_constant_s=v.thruster_time_constant_s)
+                                       p.inflation_m + p.shield_margin_m, check_s, escape_s,
+                                       time_constant_s=v.thruster_time_constant_s)
                        if p.shield and not p.paper_mode else None)
 
     def step(self, t: float, pose: Pose, target: Optional[TargetState],
@@ -146,6 +147,18 @@ class Pilot:
                         saturated=False, distance_to_target_m=math.nan, estimate=est[:6])
         self._last = (ThrustCommand.zero(), status)
         return self._last
+
+
+def shield_horizons(vessel: Vessel, check_s: float, escape_s: float) -> tuple[float, float]:
+    """(check, escape) horizons of the collision shield (rule 14) for `vessel`: at least the
+    time it needs for a quarter turn at its top yaw rate (`planner.max_yaw_rate`), and twice
+    that for the escapes, so that a boat that turns slowly is warned while a turn away can still
+    take it clear; the configured ones where they are longer (the paper's vessel turns a
+    quarter in 0.84 s, inside the default 1 s and 2 s; the campaign's 2 m workboat needs 1.94 s).
+    A vessel that cannot turn keeps the configured ones."""
+    rate = max_yaw_rate(vessel)
+    quarter = 0.5 * math.pi / rate if rate > 0.0 else 0.0
+    return max(check_s, quarter), max(escape_s, 2.0 * quarter)
 
 
 def _require_finite(name: str, *values: float):

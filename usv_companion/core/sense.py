@@ -9,12 +9,13 @@ between the two (`s1_00511_crossing`: the shorter way round a crosser led betwee
 static obstacle it was about to pass over; the vessel ended spinning in the gap and was hit).
 
 `way_round_clearance` rolls the vessel out kinematically along the limit cycle of one sense
-(Eq. 17 with its final gain and rate, the vessel at the field's velocity capped at the speed
-cap, the obstacle and the others each carried along at their velocity and spin) until it has
-gone half round (the time to reach the cycle at the cap plus pi / Omega_bar) or over the
+(Eq. 17 with its final gain and rate, the vessel at the field's velocity limited to a given
+speed, the obstacle and the others each carried along at their velocity and spin) until the
+obstacle no longer blocks the way to the target (the planner's release, rule 5) or for the
 horizon, and returns the least clearance it keeps from the other obstacles on the way. The
-planner keeps the shorter sense unless its way comes nearer than the clearance to another
-obstacle and the other way keeps at least that much more (`clearer_sense`).
+planner runs each way at the cycle's tangential speed and at half of it, and keeps the
+shorter sense unless its way comes nearer than the clearance (rule 1) to another obstacle and
+the other way keeps at least that much more (`clearer_sense`).
 """
 
 from __future__ import annotations
