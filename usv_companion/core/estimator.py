@@ -9,6 +9,7 @@ relative to the water; the optional current states carry a slowly varying water 
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,11 +38,13 @@ class StateEstimator:
         self.t: float | None = None
         c = config
         self._R = np.diag([c.position_sigma_m ** 2, c.position_sigma_m ** 2, c.heading_sigma_rad ** 2])
+        self._R_rows = self._R.tolist()
         self._q = np.array([0.0, 0.0, 0.0, c.surge_accel_sigma ** 2, c.sway_accel_sigma ** 2,
                             c.yaw_accel_sigma ** 2,
                             c.current_sigma ** 2 if c.estimate_current else 0.0,
                             c.current_sigma ** 2 if c.estimate_current else 0.0])
         self._F = np.eye(8)
+        self._FT = self._F.T                # a view: follows the entries written into _F
         self._updates = 0
         self._Sinv = np.zeros((3, 3))
 
@@ -97,15 +100,16 @@ class StateEstimator:
         F[4, 4] = 1.0 - dt * p.d2 * dspow(vy, p.alpha2) / p.m22
         F[5, 3], F[5, 4] = -dt * md * vy / p.m33, -dt * md * vx / p.m33
         F[5, 5] = 1.0 - dt * p.d3 * dspow(w, p.alpha3) / p.m33
-        P = F @ self.P @ F.T
-        P.flat[::9] += self._q * dt
+        P = np.dot(np.dot(F, self.P), self._FT)     # F P F^T (np.dot: the same BLAS products as @)
+        diagonal = P.reshape(64)[::9]               # a view of P's diagonal
+        diagonal += self._q * dt
         self.P = P
 
     def _correct(self, pose: Pose):
         x, P = self.x, self.P
         assert x is not None and P is not None
         y0, y1, y2 = pose.north - x[0], pose.east - x[1], wrap_angle(pose.yaw - x[2])
-        (s00, s01, s02), (s10, s11, s12), (s20, s21, s22) = (P[:3, :3] + self._R).tolist()
+        (s00, s01, s02), (s10, s11, s12), (s20, s21, s22) = _plus(P[:3, :3].tolist(), self._R_rows)
         # closed-form inverse of the 3x3 innovation covariance
         c00, c01, c02 = s11 * s22 - s12 * s21, s02 * s21 - s01 * s22, s01 * s12 - s02 * s11
         det = s00 * c00 + s10 * c01 + s20 * c02
@@ -118,12 +122,21 @@ class StateEstimator:
         inv[2, 1] = (s01 * s20 - s00 * s21) / det
         inv[2, 2] = (s00 * s11 - s01 * s10) / det
         PHt = P[:, :3]
-        K = PHt @ inv
-        dx = (K @ (y0, y1, y2)).tolist()
-        self.x = [xi + di for xi, di in zip(x, dx)]
+        K = np.dot(PHt, inv)
+        dx = np.dot(K, (y0, y1, y2)).tolist()
+        self.x = list(map(operator.add, x, dx))
         self.x[2] = wrap_angle(self.x[2])
-        P = P - K @ PHt.T
+        P = P - np.dot(K, PHt.T)
         self._updates += 1
         if self._updates % 32 == 0:              # rounding makes P drift from symmetry, slowly
             P = 0.5 * (P + P.T)
         self.P = P
+
+
+def _plus(a: list, b: list) -> tuple:
+    """The elementwise sum of two 3 x 3 matrices given as nested lists of floats: the same
+    sums as numpy's, every entry added (R's zeros too, which turn a -0.0 into 0.0)."""
+    (a0, a1, a2), (b0, b1, b2) = a, b
+    return ((a0[0] + b0[0], a0[1] + b0[1], a0[2] + b0[2]),
+            (a1[0] + b1[0], a1[1] + b1[1], a1[2] + b1[2]),
+            (a2[0] + b2[0], a2[1] + b2[1], a2[2] + b2[2]))
