@@ -69,6 +69,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Optional
 
 from .model import ModelParams, body_accelerations, dspow, spow, wrap_angle
 
@@ -112,6 +113,15 @@ RESERVE_SLOW_FRACTION = 0.5
 #: Below this desired speed (m/s) the desired velocity has no direction.
 _NO_DIRECTION_MPS = 1e-9
 
+#: The heading as (cos yaw, sin yaw): what a caller that has them passes as `heading`, so that
+#: one step's laws take them once; None computes them from yaw (the same values).
+Heading = Optional[tuple[float, float]]
+
+
+def _unit(yaw: float, heading: Heading) -> tuple[float, float]:
+    """(cos yaw, sin yaw), from `heading` when the caller has them."""
+    return heading if heading is not None else (math.cos(yaw), math.sin(yaw))
+
 
 def sat(x: float) -> float:
     return x if -1.0 <= x <= 1.0 else math.copysign(1.0, x)
@@ -129,12 +139,14 @@ class SlidingModeController:
         self.guard = False
         self.surge_limited = False
         self.law_weight = 1.0
+        self._mass_ratio = model.m11 / model.m22          # m11 / m22 of b and the law weight
 
     def surge(self, yaw: float, vx: float, vy: float, w: float, F, dF,
-              surge_limit: float = math.inf) -> tuple[float, float]:
+              surge_limit: float = math.inf, heading: Heading = None) -> tuple[float, float]:
         """(f, S1) of Eqs. 28-31; v_xd capped at `surge_limit` (held constant while capped)."""
         p, c = self.p, self.c
-        ex, ey = (math.cos(yaw), math.sin(yaw)), (-math.sin(yaw), math.cos(yaw))
+        cy, sy = _unit(yaw, heading)
+        ex, ey = (cy, sy), (-sy, cy)
         vxd = F[0] * ex[0] + F[1] * ex[1]
         vyd = F[0] * ey[0] + F[1] * ey[1]
         dvxd = w * vyd + dF[0] * ex[0] + dF[1] * ex[1]
@@ -149,10 +161,12 @@ class SlidingModeController:
             + (1.0 + c.uncertainty) * p.m11 * c.eta1
         return fx - kx * sat(s1 / c.boundary1), s1
 
-    def lateral(self, yaw: float, vx: float, vy: float, w: float, f: float, F, dF, ddF):
+    def lateral(self, yaw: float, vx: float, vy: float, w: float, f: float, F, dF, ddF,
+                heading: Heading = None):
         """(T, S2) of Eqs. 32-35, given the surge force f already chosen."""
         p, c = self.p, self.c
-        ex, ey = (math.cos(yaw), math.sin(yaw)), (-math.sin(yaw), math.cos(yaw))
+        cy, sy = _unit(yaw, heading)
+        ex, ey = (cy, sy), (-sy, cy)
         vxd = F[0] * ex[0] + F[1] * ex[1]
         vyd = F[0] * ey[0] + F[1] * ey[1]
         dF_ex = dF[0] * ex[0] + dF[1] * ex[1]
@@ -170,16 +184,18 @@ class SlidingModeController:
         A = vy_dd_free - vyd_dd_free + 2.0 * c.lambda2 * devy + c.lambda2 ** 2 * evy
         A_model = (abs(p.m11 * dvx * w) + abs(p.m11 * vx * dw0) + abs(p.d2 * g2p * dvy)) / p.m22 \
             + abs(dw0 * vxd)
-        b = (vxd - p.m11 / p.m22 * vx) / p.m33
+        b = (vxd - self._mass_ratio * vx) / p.m33
         if abs(b) < c.b_min:
             b = math.copysign(c.b_min, b) if b != 0.0 else c.b_min
         K = (1.0 + c.uncertainty) * (c.eta2 + c.uncertainty * A_model)
         return (-A - K * sat(s2 / c.boundary2)) / b, s2
 
-    def compute(self, yaw, vx, vy, w, F, dF, ddF_of_f, surge_limit: float = math.inf) -> ControlOutput:
+    def compute(self, yaw, vx, vy, w, F, dF, ddF_of_f, surge_limit: float = math.inf,
+                heading: Heading = None) -> ControlOutput:
         """One control step. `ddF_of_f(f)` returns F'' for the body acceleration f implies;
         `surge_limit` caps the surge reference (the safety filter's speed along the bow)."""
         c = self.c
+        heading = _unit(yaw, heading)
         speed = math.hypot(F[0], F[1])
         off = abs(wrap_angle(math.atan2(F[1], F[0]) - yaw)) if speed > 0 else 0.0
         if speed < c.guard_min_speed_mps:
@@ -189,16 +205,16 @@ class SlidingModeController:
         elif not self.guard and off > c.guard_enter_rad:
             self.guard = True
         if self.guard:
-            return self._turn(yaw, vx, vy, w, F, speed, surge_limit)
-        f, s1 = self.surge(yaw, vx, vy, w, F, dF, surge_limit)
-        T, s2 = self.lateral(yaw, vx, vy, w, f, F, dF, ddF_of_f(f))
-        weight = self._law_weight(yaw, vx, F, off)
+            return self._turn(yaw, vx, vy, w, F, speed, surge_limit, heading)
+        f, s1 = self.surge(yaw, vx, vy, w, F, dF, surge_limit, heading)
+        T, s2 = self.lateral(yaw, vx, vy, w, f, F, dF, ddF_of_f(f), heading)
+        weight = self._law_weight(yaw, vx, F, off, heading)
         self.law_weight = weight
         if weight < 1.0:
             T = weight * T + (1.0 - weight) * self._heading_moment(yaw, vx, vy, w, F)
         return ControlOutput(f, T, s1, s2, "smc")
 
-    def _law_weight(self, yaw, vx, F, off) -> float:
+    def _law_weight(self, yaw, vx, F, off, heading: Heading = None) -> float:
         """Weight of the lateral sliding-mode law against the heading law (1: the law alone).
 
         The law regulates sway, not heading: with the desired velocity well off the bow it makes
@@ -211,8 +227,9 @@ class SlidingModeController:
         c = self.c
         weight = 1.0
         if c.lateral_band_mps > 0.0:
-            vxd = F[0] * math.cos(yaw) + F[1] * math.sin(yaw)
-            weight = min(max((vxd - self.p.m11 / self.p.m22 * vx) / c.lateral_band_mps, 0.0), 1.0)
+            cy, sy = _unit(yaw, heading)
+            vxd = F[0] * cy + F[1] * sy
+            weight = min(max((vxd - self._mass_ratio * vx) / c.lateral_band_mps, 0.0), 1.0)
         lo, hi = c.heading_blend_start_rad, c.heading_blend_end_rad
         if hi > lo and off > lo:
             weight *= max(0.0, (hi - off) / (hi - lo))
@@ -227,18 +244,20 @@ class SlidingModeController:
         wn = self.c.guard_bandwidth_rad_s
         return p.m33 * (wn * wn * err - 2.0 * wn * w) + (p.m22 - p.m11) * vx * vy + p.d3 * spow(w, p.alpha3)
 
-    def _turn(self, yaw, vx, vy, w, F, speed, surge_limit: float = math.inf) -> ControlOutput:
+    def _turn(self, yaw, vx, vy, w, F, speed, surge_limit: float = math.inf,
+              heading: Heading = None) -> ControlOutput:
         """The guard: turn toward F with the vessel's own inertia, moving along it meanwhile."""
         p, c = self.p, self.c
         T = self._heading_moment(yaw, vx, vy, w, F)
-        v_ref = max(F[0] * math.cos(yaw) + F[1] * math.sin(yaw), -0.5 * speed)
+        cy, sy = _unit(yaw, heading)
+        v_ref = max(F[0] * cy + F[1] * sy, -0.5 * speed)
         if self.min_turn_speed > 0.0:
             v_ref = max(v_ref, self.min_turn_speed)
         v_ref = min(v_ref, surge_limit)
         f = p.m11 * c.lambda1 * (v_ref - vx) - p.m22 * vy * w + p.d1 * spow(vx, p.alpha1)
         return ControlOutput(f, T, 0.0, 0.0, "guard")
 
-    def surge_reserve(self, yaw: float, vx: float, F) -> float:
+    def surge_reserve(self, yaw: float, vx: float, F, heading: Heading = None) -> float:
         """The share of each propeller's limit the allocation keeps for the surge force
         (`allocation.allocate`): `surge_reserve` while the boat is slow to follow a desired
         velocity ahead of it (within 60 degrees of the bow, RESERVE_CONE_COSINE; at least
@@ -247,19 +266,20 @@ class SlidingModeController:
         if self.c.surge_reserve <= 0.0:
             return 0.0
         speed = math.hypot(F[0], F[1])
-        vxd = F[0] * math.cos(yaw) + F[1] * math.sin(yaw)
+        cy, sy = _unit(yaw, heading)
+        vxd = F[0] * cy + F[1] * sy
         slow = vx < RESERVE_SLOW_FRACTION * vxd
         ahead = vxd >= RESERVE_CONE_COSINE * speed
         asked = speed >= RESERVE_MIN_SPEED * self.speed_cap
         return self.c.surge_reserve if slow and ahead and asked else 0.0
 
-    def integrate(self, dt: float, yaw, vx, vy, F, saturated: bool):
+    def integrate(self, dt: float, yaw, vx, vy, F, saturated: bool, heading: Heading = None):
         """Advance the surface integrals, frozen while saturated or in the guard (the surge
         integral also while its reference was capped, the sway one in proportion to the
         lateral law's weight)."""
         if saturated or self.guard or dt <= 0.0:
             return
-        c, s = math.cos(yaw), math.sin(yaw)
+        c, s = _unit(yaw, heading)
         if not self.surge_limited:
             self.int_vx += dt * (vx - (F[0] * c + F[1] * s))
         # the sway integral only as far as the lateral law is in use (no wind-up under the

@@ -46,6 +46,10 @@ class Pilot:
         self._applied = (0.0, 0.0)     # (f, T) of the last command actually allocated
         self._saturated = False
         self._last: Optional[tuple[ThrustCommand, Status]] = None
+        # the allocation's limits, read once (the vessel is frozen; its propeller limits are
+        # properties of its thruster curve)
+        self._limits = (v.separation_m, v.max_forward_n, v.max_reverse_n, v.max_surge_force_n,
+                        v.max_yaw_moment_nm)
         p = config.planner
         self.shield = (CollisionShield(v.model, v.separation_m, v.max_forward_n, v.max_reverse_n,
                                        p.inflation_m + p.shield_margin_m, p.shield_check_s,
@@ -72,27 +76,28 @@ class Pilot:
         if target is None:
             return self._idle(t, est)
         c, s = math.cos(yaw), math.sin(yaw)
+        heading = (c, s)
         vel = (vx * c - vy * s + cn, vx * s + vy * c + ce)
 
-        switched = self.planner.update(t, n, e, vel, target, obstacles)
-        F, dF, ddF0 = self.planner.derivatives(n, e, t, vel)
+        planner, controller = self.planner, self.controller
+        switched = planner.update(t, n, e, vel, target, obstacles)
+        F, dF, ddF0 = planner.derivatives(n, e, t, vel)
         Fw = (F[0] - cn, F[1] - ce)                # desired velocity through the water
-        self.controller.integrate(dt, yaw, vx, vy, Fw, self._saturated)
+        controller.integrate(dt, yaw, vx, vy, Fw, self._saturated, heading)
+        model = self.config.vessel.model
 
         def ddF_of_f(f: float):
-            ax, ay, _ = body_accelerations(self.config.vessel.model, vx, vy, w, f, 0.0)
+            ax, ay, _ = body_accelerations(model, vx, vy, w, f, 0.0)
             acc = (ax * c - ay * s - w * (vx * s + vy * c), ax * s + ay * c + w * (vx * c - vy * s))
-            ja = self.planner.along(n, e, t, F, acc)
+            ja = planner.along(n, e, t, F, acc)
             return ddF0[0] + ja[0], ddF0[1] + ja[1]
 
-        bow_limit = self.planner.bow_speed_limit(n, e, yaw, t) - (cn * c + ce * s)   # through the water
-        out = self.controller.compute(yaw, vx, vy, w, Fw, dF, ddF_of_f, bow_limit)
+        bow_limit = planner.bow_speed_limit(n, e, yaw, t) - (cn * c + ce * s)   # through the water
+        out = controller.compute(yaw, vx, vy, w, Fw, dF, ddF_of_f, bow_limit, heading)
         vessel = self.config.vessel
         if not (math.isfinite(out.f) and math.isfinite(out.T)):
             raise ArithmeticError(f"controller produced a non-finite wrench at t={t}")
-        alloc = allocate(out.f, out.T, vessel.separation_m, vessel.max_forward_n, vessel.max_reverse_n,
-                         vessel.max_surge_force_n, vessel.max_yaw_moment_nm,
-                         self.controller.surge_reserve(yaw, vx, Fw))
+        alloc = allocate(out.f, out.T, *self._limits, controller.surge_reserve(yaw, vx, Fw, heading))
         port, starboard = alloc.port_n, alloc.starboard_n
         self._saturated = alloc.saturated
         escape = (self.shield.guard(est, (port, starboard), obstacles, self._applied)
@@ -102,7 +107,7 @@ class Pilot:
             self._saturated = True
         self._applied = forces_to_wrench(port, starboard, vessel.separation_m)
         cmd = ThrustCommand(port, starboard, vessel.thrusters.command(port), vessel.thrusters.command(starboard))
-        plan = self.planner.plan
+        plan = planner.plan
         assert plan is not None                    # set by the first update
         mode = "shield" if escape is not None else "guard" if out.mode == "guard" else plan.kind
         status = Status(t=t, mode=mode, obstacle_id=plan.obstacle_id, direction=plan.direction,
