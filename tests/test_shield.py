@@ -3,6 +3,7 @@ over, and the campaign scene it was built against."""
 
 import dataclasses
 import math
+import random
 
 import pytest
 
@@ -126,3 +127,52 @@ def test_lagging_propellers_reach_less_far():
     lagging = shield(time_constant_s=0.5)
     assert lagging.clearance(AT_REST, (2.2, 2.2), wall, 1.0, (0.0, 0.0)) > prompt + 0.1
     assert lagging.clearance(AT_REST, (2.2, 2.2), wall, 1.0, (4.4, 0.0)) == pytest.approx(prompt)
+
+
+def _plain_clearance(s: CollisionShield, state, pair, obstacles, horizon_s, acting=(0.0, 0.0)) -> float:
+    """The rollout written plainly (each obstacle's orientation and min(a, b) at every step)."""
+    p = s.model
+    n, e, yaw, vx, vy, w, cn, ce = state
+    f_pair, T_pair = pair[0] + pair[1], (pair[0] - pair[1]) * s.separation_m / 2.0
+    f, T = acting if s._lag < 1.0 else (f_pair, T_pair)
+    dt, least = s.step_s, math.inf
+    for k in range(1, int(round(horizon_s / dt)) + 1):
+        if s._lag < 1.0:
+            f += (f_pair - f) * s._lag
+            T += (T_pair - T) * s._lag
+        dvx = (f + p.m22 * vy * w - p.d1 * math.copysign(abs(vx) ** p.alpha1, vx)) / p.m11
+        dvy = (-p.m11 * vx * w - p.d2 * math.copysign(abs(vy) ** p.alpha2, vy)) / p.m22
+        dw = (T - (p.m22 - p.m11) * vx * vy - p.d3 * math.copysign(abs(w) ** p.alpha3, w)) / p.m33
+        vx, vy, w = vx + dvx * dt, vy + dvy * dt, w + dw * dt
+        yaw += w * dt
+        n += (vx * math.cos(yaw) - vy * math.sin(yaw) + cn) * dt
+        e += (vx * math.sin(yaw) + vy * math.cos(yaw) + ce) * dt
+        t = k * dt
+        for ob in obstacles:
+            a, b = ob.a + s.margin_m, ob.b + s.margin_m
+            x1, x2 = n - (ob.north + ob.vn * t), e - (ob.east + ob.ve * t)
+            phi = ob.orientation + ob.turn_rate * t
+            u = (math.cos(phi) * x1 + math.sin(phi) * x2) / a
+            v = (-math.sin(phi) * x1 + math.cos(phi) * x2) / b
+            least = min(least, (math.sqrt(u * u + v * v) - 1.0) * min(a, b))
+    return least
+
+
+def test_the_rollout_is_bit_for_bit_the_plain_one():
+    """`clearance` keeps per obstacle what its steps read (the orientation's cos and sin of an
+    obstacle that does not turn, -0.0 included): the same floats as the plain rollout."""
+    rng = random.Random(7)
+    for _ in range(300):
+        s = shield(time_constant_s=rng.choice([0.0, 0.2]))
+        obstacles = [EllipseObstacle(i, rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(0.2, 2.0),
+                                     rng.uniform(0.1, 1.0), rng.choice([0.0, -0.0, rng.uniform(-3, 3)]),
+                                     rng.choice([0.0, rng.uniform(-0.5, 0.5)]), rng.choice([0.0, rng.uniform(-0.5, 0.5)]),
+                                     rng.choice([0.0, -0.0, rng.uniform(-0.2, 0.2)]))
+                     for i in range(rng.randint(1, 4))]
+        state = (rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-3, 3), rng.uniform(-0.5, 1.0),
+                 rng.uniform(-0.2, 0.2), rng.uniform(-1, 1), 0.0, rng.choice([0.0, 0.05]))
+        pair, acting = (rng.uniform(-2.2, 2.2), rng.uniform(-2.2, 2.2)), (rng.uniform(-1, 1), 0.01)
+        for horizon in (1.0, 2.0):
+            got = s.clearance(state, pair, obstacles, horizon, acting)
+            want = _plain_clearance(s, state, pair, obstacles, horizon, acting)
+            assert math.copysign(1.0, got) == math.copysign(1.0, want) and got == want

@@ -103,35 +103,60 @@ class CollisionShield:
         """The least clearance lower bound (m) to `obstacles` over `horizon_s` with `pair` held
         (reached from the wrench `acting` through the propellers' lag, if they have one)."""
         p = self.model
+        m11, m22, m33, d1, d2, d3 = p.m11, p.m22, p.m33, p.d1, p.d2, p.d3
+        alpha1, alpha2, alpha3 = p.alpha1, p.alpha2, p.alpha3
         n, e, yaw, vx, vy, w, cn, ce = state
         f_pair = pair[0] + pair[1]
         T_pair = (pair[0] - pair[1]) * self.separation_m / 2.0
         lag = self._lag
         f, T = acting if lag < 1.0 else (f_pair, T_pair)
         dt = self.step_s
-        grown = [(ob, ob.a + self.margin_m, ob.b + self.margin_m) for ob in obstacles]
+        grown = _grown(obstacles, self.margin_m, dt)
+        copysign, cos, sin, sqrt = math.copysign, math.cos, math.sin, math.sqrt
         least = math.inf
         for k in range(1, int(round(horizon_s / dt)) + 1):
             if lag < 1.0:
                 f += (f_pair - f) * lag
                 T += (T_pair - T) * lag
-            dvx = (f + p.m22 * vy * w - p.d1 * math.copysign(abs(vx) ** p.alpha1, vx)) / p.m11
-            dvy = (-p.m11 * vx * w - p.d2 * math.copysign(abs(vy) ** p.alpha2, vy)) / p.m22
-            dw = (T - (p.m22 - p.m11) * vx * vy - p.d3 * math.copysign(abs(w) ** p.alpha3, w)) / p.m33
+            dvx = (f + m22 * vy * w - d1 * copysign(abs(vx) ** alpha1, vx)) / m11
+            dvy = (-m11 * vx * w - d2 * copysign(abs(vy) ** alpha2, vy)) / m22
+            dw = (T - (m22 - m11) * vx * vy - d3 * copysign(abs(w) ** alpha3, w)) / m33
             vx += dvx * dt
             vy += dvy * dt
             w += dw * dt
             yaw += w * dt
-            c, s = math.cos(yaw), math.sin(yaw)
+            c, s = cos(yaw), sin(yaw)
             n += (vx * c - vy * s + cn) * dt
             e += (vx * s + vy * c + ce) * dt
             t = k * dt
-            for ob, a, b in grown:
-                x1 = n - (ob.north + ob.vn * t)
-                x2 = e - (ob.east + ob.ve * t)
-                phi = ob.orientation + ob.turn_rate * t
-                co, so = math.cos(phi), math.sin(phi)
+            for north, vn, east, ve, orientation, turn_rate, turned, a, b, scale in grown:
+                x1 = n - (north + vn * t)
+                x2 = e - (east + ve * t)
+                if turned is None:
+                    phi = orientation + turn_rate * t
+                    co, so = cos(phi), sin(phi)
+                else:
+                    co, so = turned
                 u = (co * x1 + so * x2) / a
                 v = (-so * x1 + co * x2) / b
-                least = min(least, (math.sqrt(u * u + v * v) - 1.0) * min(a, b))
+                clear = (sqrt(u * u + v * v) - 1.0) * scale
+                if clear < least:               # min(least, clear), the same choice
+                    least = clear
         return least
+
+
+def _grown(obstacles: Sequence[EllipseObstacle], margin_m: float, step_s: float) -> list[tuple]:
+    """Per obstacle what `CollisionShield.clearance` reads at every rollout step: (north, vn,
+    east, ve, orientation, turn_rate, turned, a, b, scale) with the semi-axes grown by
+    `margin_m` and scale = min(a, b). `turned` is (cos, sin) of the orientation at every step
+    for an obstacle that does not turn (orientation + 0 t is the same float at every t > 0,
+    the step's own sum, made once), else None (computed at each step)."""
+    out = []
+    for ob in obstacles:
+        a, b = ob.a + margin_m, ob.b + margin_m
+        turned = None
+        if ob.turn_rate == 0.0:
+            phi = ob.orientation + ob.turn_rate * step_s
+            turned = (math.cos(phi), math.sin(phi))
+        out.append((ob.north, ob.vn, ob.east, ob.ve, ob.orientation, ob.turn_rate, turned, a, b, min(a, b)))
+    return out
