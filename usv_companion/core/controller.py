@@ -69,7 +69,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional
+from typing import NamedTuple, Optional
 
 from .model import ModelParams, body_accelerations, dspow, spow, wrap_angle
 
@@ -94,8 +94,7 @@ class ControllerConfig:
     surge_reserve: float = 0.5            # of each propeller's limit, kept for surge while slow
 
 
-@dataclass
-class ControlOutput:
+class ControlOutput(NamedTuple):
     f: float
     T: float
     s1: float

@@ -15,15 +15,16 @@ In NED, Omega > 0 (the paper's "CCW", from x toward y) turns clockwise on a nort
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from .ramps import QuinticRamp
 from .types import EllipseObstacle, TargetState
 
 
-@dataclass(frozen=True)
-class TargetField:
-    """Eq. 4 around a target measured at time `t_ref`, extrapolated at its velocity."""
+class TargetField(NamedTuple):
+    """Eq. 4 around a target measured at time `t_ref`, extrapolated at its velocity. (Named
+    tuples, as the per-step inputs: the planner makes a field every step to follow the newest
+    measurement.)"""
 
     target: TargetState
     t_ref: float
@@ -37,8 +38,7 @@ class TargetField:
                 tg.ve - k * (east - (tg.east + tg.ve * dt)))
 
 
-@dataclass(frozen=True)
-class LimitCycleField:
+class LimitCycleField(NamedTuple):
     """Eq. 17 for one (already inflated) ellipse measured at `t_ref`.
 
     `direction` is +1 for Omega > 0 (clockwise on a north-up map) and -1 for Omega < 0.

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Container, Hashable
+from typing import Container, Hashable, NamedTuple
 
 import numpy as np
 
@@ -36,9 +36,9 @@ from .geometry import normalised
 from .types import EllipseObstacle
 
 
-@dataclass(frozen=True)
-class PlanningEllipse:
-    """An ellipse the planner circles: one inflated obstacle, or a merged group of them."""
+class PlanningEllipse(NamedTuple):
+    """An ellipse the planner circles: one inflated obstacle, or a merged group of them (a
+    named tuple: the planner gets a list of them every step the obstacles move)."""
 
     ellipse: EllipseObstacle
     members: tuple[int, ...]          # ids of the obstacles it stands for

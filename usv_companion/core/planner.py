@@ -176,6 +176,7 @@ class Planner:
         self._stalled_since: Optional[float] = None
         self._reversed = False           # a stalled cycle was reversed since the last target plan
         self._hull: list[EllipseObstacle] = []   # safe mode: this step's hull-inflated obstacles
+        self._at_vessel: Optional[tuple] = None  # `_stalled`'s desired velocity (`_desired_at`)
 
     @property
     def barrier_margin_m(self) -> float:
@@ -248,12 +249,21 @@ class Planner:
         The full second derivative adds J a for the vessel's acceleration a (`along`).
         """
         h = _DIFF_STEP_S
-        f0 = self.desired(north, east, t)
+        f0 = self._desired_at(north, east, t)
         fp = self.desired(north + vel[0] * h, east + vel[1] * h, t + h)
         fm = self.desired(north - vel[0] * h, east - vel[1] * h, t - h)
         d1 = ((fp[0] - fm[0]) / (2 * h), (fp[1] - fm[1]) / (2 * h))
         d2 = ((fp[0] - 2 * f0[0] + fm[0]) / (h * h), (fp[1] - 2 * f0[1] + fm[1]) / (h * h))
         return f0, d1, d2
+
+    def _desired_at(self, north: float, east: float, t: float) -> tuple[float, float]:
+        """`desired(north, east, t)`, or the value `_stalled` took of it this step: the same
+        float objects (the Pilot passes its own) under the same field, blend and watched set."""
+        memo = self._at_vessel
+        if memo is not None and memo[0] is north and memo[1] is east and memo[2] is t \
+                and memo[3] is self._field and memo[4] is self._blend and memo[5] is self.barrier.watched:
+            return memo[6]
+        return self.desired(north, east, t)
 
     def along(self, north: float, east: float, t: float, f0: tuple[float, float],
               direction: tuple[float, float]) -> tuple[float, float]:
@@ -297,6 +307,7 @@ class Planner:
             return False
         cap = self.config.speed_cap_mps
         fn, fe = self.desired(north, east, t)
+        self._at_vessel = (north, east, t, self._field, self._blend, self.barrier.watched, (fn, fe))
         wn, we = self._field.velocity(north, east, t)
         wanted = min(math.hypot(wn, we), cap)
         if math.hypot(fn, fe) >= STALL_FRACTION * cap or wanted <= 3.0 * STALL_FRACTION * cap:

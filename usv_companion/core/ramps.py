@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 
 @dataclass(frozen=True)
@@ -61,7 +62,9 @@ class QuinticBlend:
     r0: float = 0.0
     q0: float = 0.0
 
-    def _coeffs(self):
+    @cached_property
+    def _coeffs(self) -> tuple[float, float, float, float, float, float]:
+        """(c0 .. c5) of Eq. 21, made once (the blend is read at several points every step)."""
         T = self.t1 - self.t0
         g0, r0, q0 = self.g0, self.r0, self.q0
         c3 = -(20.0 * g0 + 12.0 * r0 * T + 3.0 * q0 * T * T) / (2.0 * T ** 3)
@@ -73,19 +76,19 @@ class QuinticBlend:
         if t >= self.t1:
             return 0.0
         d = max(t - self.t0, 0.0)
-        c0, c1, c2, c3, c4, c5 = self._coeffs()
+        c0, c1, c2, c3, c4, c5 = self._coeffs
         return c0 + d * (c1 + d * (c2 + d * (c3 + d * (c4 + d * c5))))
 
     def rate(self, t: float) -> float:
         if t >= self.t1:
             return 0.0
         d = max(t - self.t0, 0.0)
-        _, c1, c2, c3, c4, c5 = self._coeffs()
+        _, c1, c2, c3, c4, c5 = self._coeffs
         return c1 + d * (2 * c2 + d * (3 * c3 + d * (4 * c4 + d * 5 * c5)))
 
     def accel(self, t: float) -> float:
         if t >= self.t1:
             return 0.0
         d = max(t - self.t0, 0.0)
-        _, _, c2, c3, c4, c5 = self._coeffs()
+        _, _, c2, c3, c4, c5 = self._coeffs
         return 2 * c2 + d * (6 * c3 + d * (12 * c4 + d * 20 * c5))
