@@ -223,6 +223,61 @@ def test_the_watch_index_keeps_every_obstacle_the_filter_watches(count):
     assert watched_any > 100
 
 
+@pytest.mark.parametrize("count", [8, 40])
+def test_the_blocking_index_keeps_every_ellipse_that_blocks(count):
+    """scan_cache.BlockingIndex, in floats (few ellipses) and in numpy (many): its candidates
+    include every planning ellipse for which `blocking_entry` finds an entry, moving or not,
+    shrunk or not, with every obstacle judged now (`all_static`) or predicted; and some
+    static ellipses off the segment are left out."""
+    import numpy as np
+    from usv_companion.core.merging import PlanningEllipse
+    from usv_companion.core.prediction import is_moving
+    from usv_companion.core.scan_cache import BlockingIndex
+    rng = np.random.default_rng(count)
+    obs = [EllipseObstacle(i, *rng.uniform(-15, 15, 2), *sorted(rng.uniform(0.2, 3.0, 2))[::-1],
+                           rng.uniform(-3, 3), *(rng.uniform(-0.4, 0.4, 2) if i % 3 == 0 else (0.0, 0.0)))
+           for i in range(count)]
+    index = BlockingIndex([PlanningEllipse(o, (o.id,)) for o in obs], 0.95)
+    blocked = dropped = 0
+    for _ in range(300):
+        n, e, tn, te = rng.uniform(-15, 15, 4)
+        for all_static in (False, True):
+            speed, horizon = (0.0, 0.0) if all_static else (1.2, 8.0)
+            kept = set(index.candidates(n, e, tn, te, all_static))
+            for i, ob in enumerate(obs):
+                for shrink in (1.0, 0.95):
+                    if blocking_entry(ob, n, e, tn, te, speed, horizon, shrink) is not None:
+                        assert i in kept
+                        blocked += 1
+                if not is_moving(ob) and i not in kept:
+                    dropped += 1
+    assert blocked > 50 and dropped > 1000
+
+
+def test_the_derivatives_reuse_only_the_desired_velocity_of_the_same_state():
+    """Planner._desired_at: along a run that circles obstacles under the filter (and stalls
+    and switches), `derivatives` gives bit for bit what three plain `desired` calls give."""
+    obstacles = [EllipseObstacle(1, 5.0, 0.3, 1.2, 0.8, 0.3), EllipseObstacle(2, 7.0, -1.6, 1.0, 0.7, -0.5),
+                 EllipseObstacle(3, 9.0, 1.5, 0.8, 0.8, 0.0, vn=0.0, ve=-0.3)]
+    planner = Planner(PlannerConfig(speed_cap_mps=1.0))
+    n, e, h, reused = 0.0, 0.0, 1e-3, 0
+    for i in range(1500):
+        t = i * 0.01
+        vel = planner.desired(n, e, t) if planner.plan is not None else (0.5, 0.0)
+        planner.update(t, n, e, vel, TARGET, obstacles)
+        reused += planner._at_vessel is not None and planner._at_vessel[2] is t
+        f0 = planner.desired(n, e, t)
+        fp = planner.desired(n + vel[0] * h, e + vel[1] * h, t + h)
+        fm = planner.desired(n - vel[0] * h, e - vel[1] * h, t - h)
+        plain = (f0, ((fp[0] - fm[0]) / (2 * h), (fp[1] - fm[1]) / (2 * h)),
+                 ((fp[0] - 2 * f0[0] + fm[0]) / (h * h), (fp[1] - 2 * f0[1] + fm[1]) / (h * h)))
+        assert planner.derivatives(n, e, t, vel) == plain
+        off = n + 0.05                               # another point at the same time: no reuse
+        assert planner.derivatives(off, e, t, vel)[0] == planner.desired(off, e, t)
+        n, e = n + 0.8 * vel[0] * 0.01, e + 0.8 * vel[1] * 0.01
+    assert reused > 100
+
+
 def test_the_filter_meets_every_watched_constraint_at_once():
     """A vessel squeezed between a small static obstacle (south-east) and a crosser closing
     from the north-west (a replayed campaign collision, s1_00049_crossing): the filter's

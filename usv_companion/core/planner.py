@@ -408,11 +408,11 @@ class Planner:
         self._hull = hull
         hits = []
         tn, te = target.north, target.east
-        for i in index.candidates(north, east, tn, te, cfg.speed_cap_mps <= 0.0 or cfg.horizon_s <= 0.0):
+        speed, horizon, released = cfg.speed_cap_mps, cfg.horizon_s, self._released_id
+        for i in index.candidates(north, east, tn, te, speed <= 0.0 or horizon <= 0.0):
             ob = planning[i].ellipse
-            shrink = cfg.reengage_shrink if ob.id == self._released_id else 1.0
-            hit = blocking_entry(ob, north, east, tn, te, cfg.speed_cap_mps, cfg.horizon_s, shrink,
-                                 index.cs[i], index.moving_of[i])
+            shrink = cfg.reengage_shrink if ob.id == released else 1.0
+            hit = blocking_entry(ob, north, east, tn, te, speed, horizon, shrink, index.cs[i], index.moving_of[i])
             if hit is not None:
                 hits.append((ob, hit[0], (hit[1], hit[2])))
         return hits, cur_ob, hull

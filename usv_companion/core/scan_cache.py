@@ -98,7 +98,8 @@ class InflationCache:
 class BlockingIndex:
     """Which planning ellipses may block the straight run from the vessel to the target: the
     moving ones (their relative run has its own direction) and the static ones whose bounding
-    circle (radius max(a, b) times the largest shrink) the segment meets."""
+    circle (radius max(a, b) times the largest shrink) the segment meets. In numpy for many
+    ellipses, in floats for a few (the same test)."""
 
     def __init__(self, planning: list, shrink_max: float):
         self.planning = planning
@@ -107,17 +108,23 @@ class BlockingIndex:
         self.cs = [(math.cos(o.orientation), math.sin(o.orientation)) for o in obs]
         self.moving_of = [is_moving(o) for o in obs]
         self.vector = len(obs) > VECTORISE_ABOVE
+        grow = max(shrink_max, 1.0)
         if self.vector:
             self.n = np.array([o.north for o in obs])
             self.e = np.array([o.east for o in obs])
-            r = np.array([max(o.a, o.b) for o in obs]) * max(shrink_max, 1.0)
+            r = np.array([max(o.a, o.b) for o in obs]) * grow
             self.r2 = (r * (1.0 + _SLACK) + _SLACK) ** 2
             self.moving = np.array(self.moving_of, dtype=bool)
+        else:
+            # (north, east, r2) of each bounding circle; None for a moving ellipse, whose
+            # circle is needed only where every obstacle is judged as static (`all_static`)
+            self._grow = grow
+            self._circles = [None if moving else _circle(o, grow) for o, moving in zip(obs, self.moving_of)]
 
     def candidates(self, north: float, east: float, tn: float, te: float, all_static: bool):
-        """Indices (ascending) that may block; all of them without the vector index."""
+        """Indices (ascending) that may block (a superset of those that do)."""
         if not self.vector:
-            return range(len(self.planning))
+            return self._near_segment(north, east, tn, te, all_static)
         dn, de = tn - north, te - east
         wn, we = self.n - north, self.e - east
         d2 = dn * dn + de * de
@@ -128,6 +135,32 @@ class BlockingIndex:
         if not all_static:
             hit |= self.moving
         return np.flatnonzero(hit).tolist()
+
+    def _near_segment(self, north: float, east: float, tn: float, te: float, all_static: bool) -> list[int]:
+        """`candidates` for a few ellipses: the vector test in floats, ellipse by ellipse."""
+        dn, de = tn - north, te - east
+        d2 = dn * dn + de * de
+        out = []
+        for i, circle in enumerate(self._circles):
+            if circle is None:
+                if not all_static:
+                    out.append(i)
+                    continue
+                circle = _circle(self.planning[i].ellipse, self._grow)
+            cn, ce, r2 = circle
+            wn, we = cn - north, ce - east
+            if d2 > 0.0:
+                s = min(max((wn * dn + we * de) / d2, 0.0), 1.0)
+                wn, we = wn - s * dn, we - s * de
+            if wn * wn + we * we <= r2:
+                out.append(i)
+        return out
+
+
+def _circle(ob, grow: float) -> tuple[float, float, float]:
+    """(north, east, r2) of the circle that bounds `ob` grown by `grow`, with the slack."""
+    r = max(ob.a, ob.b) * grow
+    return ob.north, ob.east, (r * (1.0 + _SLACK) + _SLACK) ** 2
 
 
 class WatchIndex:
