@@ -278,6 +278,29 @@ def test_the_derivatives_reuse_only_the_desired_velocity_of_the_same_state():
     assert reused > 100
 
 
+def test_the_filter_keeps_its_constraints_at_the_vessel_only_until_the_next_watch():
+    """BarrierFilter._rows_at: the filter and the bow speed limit at the watch's own point and
+    time (the same float objects) give what a filter computing afresh gives, after queries
+    elsewhere too, and a new watch with other obstacles at the same objects starts afresh."""
+    import numpy as np
+    rng = np.random.default_rng(3)
+    n, e, t = 0.25, -0.5, 4.0
+    for _ in range(100):
+        obs = [EllipseObstacle(i, *rng.uniform(-2.5, 2.5, 2), *sorted(rng.uniform(0.2, 1.2, 2))[::-1],
+                               rng.uniform(-3, 3), *rng.uniform(-0.4, 0.4, 2), rng.uniform(-0.2, 0.2))
+               for i in range(3)]
+        vel, v, d = tuple(rng.uniform(-1, 1, 2)), tuple(rng.uniform(-1.2, 1.2, 2)), (0.6, 0.8)
+        kept, fresh = BarrierFilter(1.2, 0.1, 1.2, 0.5), BarrierFilter(1.2, 0.1, 1.2, 0.5)
+        for _ in range(2):                           # the second watch: other obstacles
+            kept.watch(t, n, e, obs, vel)
+            fresh.watch(t, n, e, obs, vel)
+            for _ in range(2):
+                assert kept.apply(n, e, t, *v) == fresh.apply(float(repr(n)), e, t, *v)
+                assert kept.speed_limit_along(n, e, t, *d) == fresh.speed_limit_along(float(repr(n)), e, t, *d)
+                assert kept.apply(n + 0.3, e, t + 0.1, *v) == fresh.apply(n + 0.3, e, t + 0.1, *v)
+            obs = [ob._replace(north=ob.north + 0.4) for ob in obs]
+
+
 def test_the_filter_meets_every_watched_constraint_at_once():
     """A vessel squeezed between a small static obstacle (south-east) and a crosser closing
     from the north-west (a replayed campaign collision, s1_00049_crossing): the filter's

@@ -55,6 +55,8 @@ class BarrierFilter:
         self._watched: list[EllipseObstacle] = []
         self._t = 0.0
         self._lead = (0.0, 0.0)
+        self._vessel: tuple = (None, None, None)   # the point and time of the last watch
+        self._vessel_rows: list | None = None      # `_constraints` there (`_rows_at`)
 
     @property
     def active(self) -> bool:
@@ -66,6 +68,7 @@ class BarrierFilter:
         a vessel moving at `velocity` (the lead of its look-ahead point)."""
         self._t = t
         self._watched = []
+        self._vessel, self._vessel_rows = (north, east, t), None
         self._lead = (velocity[0] * self.lookahead_s, velocity[1] * self.lookahead_s)
         if self.rate <= 0.0:
             return
@@ -93,7 +96,7 @@ class BarrierFilter:
         together. Where no velocity meets them all (the vessel is pinned), the look-ahead
         constraints are given up first; where even those at the vessel conflict, each is
         imposed in turn (`_imposed`), the nearest obstacle last."""
-        now = self._constraints(north, east, t)
+        now = self._rows_at(north, east, t)
         if not now:
             return vn, ve
         rows = now
@@ -103,6 +106,17 @@ class BarrierFilter:
         if best is None and rows is not now:
             best = nearest_feasible(vn, ve, now)
         return best if best is not None else _imposed(vn, ve, now)
+
+    def _rows_at(self, north: float, east: float, t: float) -> list[tuple[float, float, float, float]]:
+        """`_constraints`, kept for the point and time of the last `watch` (the vessel's): the
+        filter, for the desired velocity there, and the bow speed limit both ask for them each
+        step, with the same float objects (the Pilot passes its own). Callers read the list."""
+        v = self._vessel
+        if north is v[0] and east is v[1] and t is v[2]:
+            if self._vessel_rows is None:
+                self._vessel_rows = self._constraints(north, east, t)
+            return self._vessel_rows
+        return self._constraints(north, east, t)
 
     def _constraints(self, north: float, east: float, t: float) -> list[tuple[float, float, float, float]]:
         """(g_n, g_e, c, h) per watched obstacle at (north, east) and time t: the barrier's
@@ -139,7 +153,7 @@ class BarrierFilter:
         more than BACK_OFF_FRACTION of the cap astern: a bow nearly tangent to an obstacle that
         closes in must turn, not reverse."""
         limit = math.inf
-        for gn, ge, need, _ in self._constraints(north, east, t):
+        for gn, ge, need, _ in self._rows_at(north, east, t):
             g = gn * dn + ge * de
             if g >= -BOW_COSINE * math.hypot(gn, ge):
                 continue             # along d the distance opens, or barely closes: not the bow's job
