@@ -101,7 +101,7 @@ class StateEstimator:
         F[5, 3], F[5, 4] = -dt * md * vy / p.m33, -dt * md * vx / p.m33
         F[5, 5] = 1.0 - dt * p.d3 * dspow(w, p.alpha3) / p.m33
         P = np.dot(np.dot(F, self.P), self._FT)     # F P F^T (np.dot: the same BLAS products as @)
-        diagonal = P.reshape(64)[::9]               # a view of P's diagonal
+        diagonal = P.reshape(64)[::9]               # a view of the diagonal (np.dot gives C order)
         diagonal += self._q * dt
         self.P = P
 
