@@ -53,6 +53,20 @@ def test_commands_stay_within_the_propeller_limits():
             assert -1.0 <= c <= 1.0
 
 
+def test_a_replaced_configuration_limits_the_next_command():
+    """The daemon limits the thrust by replacing `Pilot.config` with a vessel whose propellers
+    give less (daemon.control.vessel_limited): the next command keeps to the new limits."""
+    from usv_companion.core.vessel import ThrusterCurve
+    pilot = Pilot(PilotConfig())
+    full = drive(pilot, 100)
+    assert max(max(abs(c.port_n), abs(c.starboard_n)) for c, _ in full) > 1.5
+    v = pilot.config.vessel
+    pilot.config = dataclasses.replace(pilot.config, vessel=dataclasses.replace(v, thrusters=ThrusterCurve.linear(1.0, 1.0)))
+    for i in range(100, 200):
+        cmd, _ = pilot.step(i * 0.01, Pose(0.002 * i, 0.001 * i, 0.1), TargetState(10.0, 1.0, 0.0, 0.05), OBS)
+        assert max(abs(cmd.port_n), abs(cmd.starboard_n)) <= 1.0
+
+
 def mirror(scenario):
     """Reflect the world across the north-east diagonal: north <-> east. Yaw theta becomes
     pi/2 - theta, so every turn changes hand: port and starboard, cw and ccw swap."""

@@ -26,6 +26,11 @@ from .types import EllipseObstacle, Pose, Status, TargetState, ThrustCommand
 from .vessel import Vessel
 
 
+#: the allocation's limits: separation (m), forward and reverse propeller limits (N), surge
+#: force (N) and yaw moment (N m) limits
+Limits = tuple[float, float, float, float, float]
+
+
 @dataclass(frozen=True)
 class PilotConfig:
     vessel: Vessel = field(default_factory=Vessel)
@@ -46,10 +51,7 @@ class Pilot:
         self._applied = (0.0, 0.0)     # (f, T) of the last command actually allocated
         self._saturated = False
         self._last: Optional[tuple[ThrustCommand, Status]] = None
-        # the allocation's limits, read once (the vessel is frozen; its propeller limits are
-        # properties of its thruster curve)
-        self._limits = (v.separation_m, v.max_forward_n, v.max_reverse_n, v.max_surge_force_n,
-                        v.max_yaw_moment_nm)
+        self._limits_of: Optional[tuple[Vessel, Limits]] = None   # `_allocation_limits`
         p = config.planner
         self.shield = (CollisionShield(v.model, v.separation_m, v.max_forward_n, v.max_reverse_n,
                                        p.inflation_m + p.shield_margin_m, p.shield_check_s,
@@ -97,7 +99,8 @@ class Pilot:
         vessel = self.config.vessel
         if not (math.isfinite(out.f) and math.isfinite(out.T)):
             raise ArithmeticError(f"controller produced a non-finite wrench at t={t}")
-        alloc = allocate(out.f, out.T, *self._limits, controller.surge_reserve(yaw, vx, Fw, heading))
+        alloc = allocate(out.f, out.T, *self._allocation_limits(vessel),
+                         controller.surge_reserve(yaw, vx, Fw, heading))
         port, starboard = alloc.port_n, alloc.starboard_n
         self._saturated = alloc.saturated
         escape = (self.shield.guard(est, (port, starboard), obstacles, self._applied)
@@ -118,6 +121,16 @@ class Pilot:
                         switched=switched, estimate=est[:6])
         self._last = (cmd, status)
         return cmd, status
+
+    def _allocation_limits(self, vessel: Vessel) -> Limits:
+        """(separation, forward and reverse limits, surge force and yaw moment limits) of the
+        vessel in force, read once per vessel (the propeller limits are properties of its
+        thruster curve; the daemon replaces `config` when it limits the thrust)."""
+        kept = self._limits_of
+        if kept is None or kept[0] is not vessel:
+            kept = self._limits_of = (vessel, (vessel.separation_m, vessel.max_forward_n, vessel.max_reverse_n,
+                                               vessel.max_surge_force_n, vessel.max_yaw_moment_nm))
+        return kept[1]
 
     def set_applied(self, port_n: float, starboard_n: float, saturated: bool = True) -> None:
         """The propellers got other forces than the last step's command (an output stage
