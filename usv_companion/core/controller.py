@@ -138,7 +138,6 @@ class SlidingModeController:
         self.guard = False
         self.surge_limited = False
         self.law_weight = 1.0
-        self._mass_ratio = model.m11 / model.m22          # m11 / m22 of b and the law weight
 
     def surge(self, yaw: float, vx: float, vy: float, w: float, F, dF,
               surge_limit: float = math.inf, heading: Heading = None) -> tuple[float, float]:
@@ -183,7 +182,7 @@ class SlidingModeController:
         A = vy_dd_free - vyd_dd_free + 2.0 * c.lambda2 * devy + c.lambda2 ** 2 * evy
         A_model = (abs(p.m11 * dvx * w) + abs(p.m11 * vx * dw0) + abs(p.d2 * g2p * dvy)) / p.m22 \
             + abs(dw0 * vxd)
-        b = (vxd - self._mass_ratio * vx) / p.m33
+        b = (vxd - p.m11 / p.m22 * vx) / p.m33
         if abs(b) < c.b_min:
             b = math.copysign(c.b_min, b) if b != 0.0 else c.b_min
         K = (1.0 + c.uncertainty) * (c.eta2 + c.uncertainty * A_model)
@@ -228,7 +227,7 @@ class SlidingModeController:
         if c.lateral_band_mps > 0.0:
             cy, sy = _unit(yaw, heading)
             vxd = F[0] * cy + F[1] * sy
-            weight = min(max((vxd - self._mass_ratio * vx) / c.lateral_band_mps, 0.0), 1.0)
+            weight = min(max((vxd - self.p.m11 / self.p.m22 * vx) / c.lateral_band_mps, 0.0), 1.0)
         lo, hi = c.heading_blend_start_rad, c.heading_blend_end_rad
         if hi > lo and off > lo:
             weight *= max(0.0, (hi - off) / (hi - lo))
