@@ -8,6 +8,8 @@ obstacle tracks and the camera tracker use the same minimum-volume enclosing ell
 
 from __future__ import annotations
 
+import functools
+import itertools
 import math
 from typing import NamedTuple, Optional
 
@@ -77,7 +79,8 @@ def _khachiyan(q: np.ndarray, tol: float, max_iter: int) -> tuple[np.ndarray, np
     return _centre_and_shape(q, _khachiyan_weights(q, tol, max_iter, _initial_weights(q))[0])
 
 
-def _khachiyan_weights(q: np.ndarray, tol: float, max_iter: int, start: np.ndarray) -> tuple[np.ndarray, bool]:
+def _khachiyan_weights(q: np.ndarray, tol: float, max_iter: int, start: np.ndarray,
+                       first_by_inverse: bool = True) -> tuple[np.ndarray, bool]:
     """Khachiyan's weights on the points q (n x 2), iterated from `start` (n weights summing
     to 1) until optimal to a relative tolerance `tol` or for `max_iter` iterations, and
     whether they are optimal to `tol`.
@@ -89,16 +92,20 @@ def _khachiyan_weights(q: np.ndarray, tol: float, max_iter: int, start: np.ndarr
     moments x^2, xy, y^2, x, y, 1), and V^-1 is its adjugate over its determinant, in Python
     floats. An iteration is then two products with a 6 x n matrix, where V from the lifted
     points, a LAPACK inverse and a three-operand einsum cost some four times as much (numpy's
-    overhead per call is the cost at these sizes). V, V^-1 and g are still computed from the
+    overhead per call is the cost at these sizes; np.dot has less of it than the @ operator,
+    for the same BLAS product). V, V^-1 and g are still computed from the
     weights at every iteration: nothing but u is carried from one iteration to the next, so no
     rounding accumulates. (Rank-one Sherman-Morrison updates of V^-1 and g would need a fresh
     computation every few tens of iterations for that reason, and measured slower.) A singular
     V, impossible while the weighted points span the plane, raises as np.linalg.inv does.
 
     The first iteration's g comes from V^-1 and the lifted points (`_leverages`, the way every
-    iteration's did): a symmetric point set (a row of equal hulls, cold started) has exact ties
-    in g, which rounding decides, and this way they are decided as before. A later tie decided
-    the other way gives other weights, within the same stopping rule.
+    iteration's did) unless `first_by_inverse` is False: a symmetric point set (a row of equal
+    hulls, cold started) has exact ties in g, which rounding decides, and this way they are
+    decided as before. A later tie decided the other way gives other weights, within the same
+    stopping rule. A warm start (`enclose_ellipses_warm`) takes the quadratic form from the
+    first iteration on: its points are the last ones moved, not a symmetric set, and the
+    inverse and einsum cost as much as the rest of a warm start that is optimal already.
 
     The away step capped at the point's weight (Todd and Yildirim's drop step) sets that weight
     to 0: u_k (1 + cap) - cap is 0 only up to rounding, and a leftover of 1e-17 would keep the
@@ -116,10 +123,10 @@ def _khachiyan_weights(q: np.ndarray, tol: float, max_iter: int, start: np.ndarr
     m = dim + 1.0
     held = (u > 0.0).nonzero()[0]
     for i in range(max_iter):
-        if i == 0:
+        if i == 0 and first_by_inverse:
             g = _leverages(q, u)
         else:
-            sxx, sxy, syy, sx, sy, s1 = (moments @ u).tolist()
+            sxx, sxy, syy, sx, sy, s1 = np.dot(moments, u).tolist()
             c00 = syy * s1 - sy * sy                       # cofactors of V (symmetric)
             c01 = sy * sx - sxy * s1
             c02 = sxy * sy - syy * sx
@@ -127,29 +134,30 @@ def _khachiyan_weights(q: np.ndarray, tol: float, max_iter: int, start: np.ndarr
             if det == 0.0:
                 raise np.linalg.LinAlgError("Singular matrix")
             r = 1.0 / det
-            g = np.array((c00 * r, c01 * r, (sxx * s1 - sx * sx) * r, c02 * r,
-                          (sxy * sx - sxx * sy) * r, (sxx * syy - sxy * sxy) * r)) @ quadratic
+            g = np.dot((c00 * r, c01 * r, (sxx * s1 - sx * sx) * r, c02 * r,
+                        (sxy * sx - sxx * sy) * r, (sxx * syy - sxy * sxy) * r), quadratic)
         j = int(g.argmax())
         k = int(held[g[held].argmin()])
-        gj, gk = float(g[j]), float(g[k])
+        gj, gk = g.item(j), g.item(k)
         up, down = gj / m - 1.0, 1.0 - gk / m
         if max(up, down) <= tol:
             return u, True
         if up >= down:                                     # Khachiyan step toward point j
             step = (gj - m) / (m * (gj - 1.0))
             u *= 1.0 - step
-            if u[j] == 0.0:
+            uj = u.item(j)
+            if uj == 0.0:
                 u[j] = step
                 held = (u > 0.0).nonzero()[0]
             else:
-                u[j] += step
+                u[j] = uj + step
         else:                                              # away step: shed weight from k
-            uk = float(u[k])
+            uk = u.item(k)
             cap = uk / (1.0 - uk) if uk < 1.0 else math.inf
             step = (m - gk) / (m * (gk - 1.0)) if gk > 1.0 else math.inf
             step = min(step, cap)
             u *= 1.0 + step
-            left = float(u[k]) - step
+            left = u.item(k) - step
             if step < cap and left > 0.0:
                 u[k] = left
             else:                                          # a drop step: k's weight is 0
@@ -317,10 +325,12 @@ def enclose_ellipses_warm(members: tuple[EllipseObstacle, ...], samples: int = 4
     The MVEE of the members' boundary samples is iterated from `start`, the weights an
     earlier call returned for the same members in the same order (they moved a little since:
     a few iterations, often none, instead of some hundreds), else from the usual start, for at
-    most `max_iter` iterations (`converged` says whether that reached `tol`). Then
-    scaled until the bound on each member's farthest point (`_reaches`, the bound of `_reach`
-    for all members at once) is inside. Members without area (a or b zero) go the plain way
-    (`enclose_ellipses`, no weights). Velocity: the members' mean; turn rate zero.
+    most `max_iter` iterations (`converged` says whether that reached `tol`); from `start`, the
+    first iteration too takes g as a quadratic form (`_khachiyan_weights`). The ellipse of the
+    weights (`_fitted_ellipse`: `enclosing_ellipse`'s, in closed form) is then scaled until the
+    bound on each member's farthest point (`_reaches`, the bound of `_reach` for all members at
+    once) is inside. Members without area (a or b zero) go the plain way (`enclose_ellipses`,
+    no weights). Velocity: the members' mean; turn rate zero.
     """
     if len(members) == 1:
         return WarmEnclosure(members[0], None, None)
@@ -329,15 +339,15 @@ def enclose_ellipses_warm(members: tuple[EllipseObstacle, ...], samples: int = 4
     pts = _stacked_boundary_points(members, samples)
     if not np.all(np.isfinite(pts)):
         raise ValueError("non-finite member")
-    mean = pts.mean(axis=0)
+    mean = pts.sum(axis=0) / len(pts)                      # = pts.mean(axis=0), bit for bit
     q = pts - mean
     scale = float(np.max(np.abs(q)))
     q = q / scale
-    if start is None or len(start) != len(q):
+    cold = start is None or len(start) != len(q)
+    if start is None or cold:
         start = _initial_weights(q)
-    u, converged = _khachiyan_weights(q, tol, max_iter, start)
-    c, shape = _centre_and_shape(q, u)
-    n, e, a, b, phi = _holding_every_point(q, c, shape, mean, scale)
+    u, converged = _khachiyan_weights(q, tol, max_iter, start, cold)
+    n, e, a, b, phi = _fitted_ellipse(q, u, mean, scale)
     merged = EllipseObstacle(0, n, e, a, max(b, 1e-9 * a), phi)
     reaches = _reaches(members, merged)
     grow = max(1.0, float(np.max(reaches)))
@@ -347,22 +357,69 @@ def enclose_ellipses_warm(members: tuple[EllipseObstacle, ...], samples: int = 4
     return WarmEnclosure(ellipse, u, reaches / grow, converged)
 
 
+def _fitted_ellipse(q: np.ndarray, u: np.ndarray, mean: np.ndarray,
+                    scale: float) -> tuple[float, float, float, float, float]:
+    """(north, east, a, b, orientation) of the ellipse Khachiyan's weights u on the normalised
+    points q give, scaled about its centre until it holds every point: `_centre_and_shape`
+    then `_holding_every_point`, with the 2 x 2 inverse and eigen-decomposition in closed form
+    (Python floats; numpy's inv and eigh cost more than the rest of it at this size), so equal
+    to those up to rounding.
+
+    E = cov^-1 / 2 with cov the weighted covariance; its eigenvalues are 1 / (2 mu) for cov's
+    eigenvalues mu, mu_1 >= mu_0 = (s -+ hypot(cxx - cyy, 2 cxy)) / 2 (s the trace), and the
+    major axis is cov's first eigenvector, at half the angle atan2(2 cxy, cxx - cyy). The
+    smaller one is taken as det / mu_1 (no cancellation). Every point's level in E is then
+    scaled to at most 1, as `_holding_every_point` does."""
+    c = u @ q
+    c0, c1 = float(c[0]), float(c[1])
+    (sxx, sxy), (_, syy) = ((q * u[:, None]).T @ q).tolist()
+    cxx, cxy, cyy = sxx - c0 * c0, sxy - c0 * c1, syy - c1 * c1
+    det = cxx * cyy - cxy * cxy
+    if not det > 0.0:
+        raise np.linalg.LinAlgError("Singular matrix")
+    half = 0.5 / det                                       # E = adj(cov) / (2 det)
+    e00, e01, e11 = cyy * half, -cxy * half, cxx * half
+    d0, d1 = q[:, 0] - c0, q[:, 1] - c1
+    worst = float(np.max(e00 * d0 * d0 + (2.0 * e01) * d0 * d1 + e11 * d1 * d1))
+    grow = worst if worst > 1.0 else 1.0                   # guaranteed enclosure: E / worst
+    mu1 = 0.5 * (cxx + cyy + math.hypot(cxx - cyy, 2.0 * cxy))
+    mu0 = det / mu1
+    a = scale * math.sqrt(2.0 * mu1 * grow)                # = scale / sqrt(eigenvalue of E / worst)
+    b = scale * math.sqrt(2.0 * mu0 * grow)
+    angle = 0.5 * math.atan2(2.0 * cxy, cxx - cyy)
+    return float(mean[0]) + scale * c0, float(mean[1]) + scale * c1, a, b, wrap_half_turn(angle)
+
+
+@functools.lru_cache(maxsize=None)
 def _unit_circle(samples: int) -> np.ndarray:
-    """(2, samples) cosines and sines of `samples` angles evenly spaced from 0 (`boundary_points`)."""
+    """(2, samples) cosines and sines of `samples` angles evenly spaced from 0 (`boundary_points`).
+
+    Computed once per sample count and shared (read-only): every enclosure needs the same."""
     th = np.linspace(0.0, 2.0 * math.pi, samples, endpoint=False)
-    return np.vstack([np.cos(th), np.sin(th)])
+    out = np.vstack([np.cos(th), np.sin(th)])
+    out.flags.writeable = False
+    return out
+
+
+@functools.lru_cache(maxsize=None)
+def _harmonics(samples: int) -> np.ndarray:
+    """(5, samples) rows 1, cos t, sin t, cos 2t, sin 2t at the angles of `_unit_circle`
+    (read-only, computed once per sample count): the basis of a squared distance to an
+    ellipse's boundary point, a trigonometric polynomial of degree 2 in its parameter."""
+    th = np.linspace(0.0, 2.0 * math.pi, samples, endpoint=False)
+    out = np.vstack([np.ones(samples), np.cos(th), np.sin(th), np.cos(2.0 * th), np.sin(2.0 * th)])
+    out.flags.writeable = False
+    return out
 
 
 def _frames_of(members: tuple[EllipseObstacle, ...]) -> tuple[np.ndarray, np.ndarray]:
     """Centres (k x 2) and matrices L (k x 2 x 2) of `_frame` for every member at once."""
-    k = len(members)
-    centres = np.empty((k, 2))
-    frames = np.empty((k, 2, 2))
-    for i, ob in enumerate(members):
+    rows = []
+    for ob in members:
         c, s = math.cos(ob.orientation), math.sin(ob.orientation)
-        centres[i] = ob.north, ob.east
-        frames[i] = (c * ob.a, -s * ob.b), (s * ob.a, c * ob.b)
-    return centres, frames
+        rows.append((ob.north, ob.east, c * ob.a, -s * ob.b, s * ob.a, c * ob.b))
+    table = np.array(rows)
+    return table[:, :2], np.ascontiguousarray(table[:, 2:]).reshape(-1, 2, 2)
 
 
 def _stacked_boundary_points(members: tuple[EllipseObstacle, ...], samples: int) -> np.ndarray:
@@ -377,15 +434,30 @@ def _reaches(members: tuple[EllipseObstacle, ...], ref: EllipseObstacle, samples
     farthest level-radius (<= 1: that member lies inside `ref`).
 
     The sampled maximum of |c + M w(theta)| plus |M|_2 * pi / samples, as in `_reach`: the
-    boundary point moves at most |M|_2 per radian."""
-    c_ref, l_ref = _frame(ref)
-    inv = np.linalg.inv(l_ref)
-    centres, frames = _frames_of(members)
-    offsets = (centres - c_ref) @ inv.T                     # member centres in ref's frame
-    maps = inv @ frames                                      # member shapes in ref's frame
-    pts = offsets[:, :, None] + maps @ _unit_circle(samples)
-    farthest = np.max(np.hypot(pts[:, 0], pts[:, 1]), axis=1)
-    return farthest + np.linalg.norm(maps, 2, axis=(1, 2)) * math.pi / samples
+    boundary point moves at most |M|_2 per radian, and every angle is within pi / samples of
+    a sample. The same samples and the same bound as `_reach`, computed another way: c and M
+    in closed form (M = diag(1/A, 1/B) R(phi - phi_ref) diag(a, b), as in `_frame_distance`),
+    |c + M w(theta)|^2 as its five coefficients on 1, cos, sin, cos 2t, sin 2t (`_harmonics`:
+    one product for all members and samples), |M|_2 from M's 2 x 2 closed form. The rounding
+    of the squared form (about 1e-15 of the level-radius) lies far inside the slack."""
+    cr, sr = math.cos(ref.orientation), math.sin(ref.orientation)
+    ia, ib = 1.0 / ref.a, 1.0 / ref.b
+    rows = []
+    slack = []
+    for ob in members:
+        dn, de = ob.north - ref.north, ob.east - ref.east
+        x, y = (cr * dn + sr * de) * ia, (-sr * dn + cr * de) * ib       # centre in ref's frame
+        d = ob.orientation - ref.orientation
+        cd, sd = math.cos(d), math.sin(d)
+        p, q = cd * ob.a * ia, -sd * ob.b * ia                            # M = [[p, q], [r, t]]
+        r, t = sd * ob.a * ib, cd * ob.b * ib
+        pr, qt = p * p + r * r, q * q + t * t
+        rows.append((x * x + y * y + 0.5 * (pr + qt), 2.0 * (x * p + y * r), 2.0 * (x * q + y * t),
+                     0.5 * (pr - qt), p * q + r * t))
+        slack.append(math.hypot(0.5 * (p + t), 0.5 * (r - q)) + math.hypot(0.5 * (p - t), 0.5 * (r + q)))
+    squared = np.array(rows) @ _harmonics(samples)
+    farthest = np.sqrt(np.maximum(squared.max(axis=1), 0.0))
+    return farthest + np.array(slack) * (math.pi / samples)
 
 
 def touching_groups(obs: list[EllipseObstacle], margin: float = 0.0,
@@ -437,6 +509,347 @@ def touching_groups(obs: list[EllipseObstacle], margin: float = 0.0,
     return sets.groups()
 
 
+class TouchingGroups:
+    """`touching_groups` (Section 2.3: obstacles "in close contact" are enclosed as one) for a
+    caller that asks again and again about obstacles most of which have not moved since its
+    last call (the daemon's tracks at every control step: moored boats re-reported where they
+    were), at a fixed `margin`: the same groups, at a cost that grows with the obstacles that
+    moved rather than with all near pairs.
+
+    The pairs whose bounding circles (radius a + margin) meet are found by a sort and sweep on
+    north in numpy, and the circle test is `touching_groups'`, in the same floating-point
+    operations; each pair is tested the way `touching_groups` tests it (the later one in the
+    order by north - a first: `overlaps` is exact only up to rounding in its orientation). A
+    pair's outcome depends on the two ellipses alone (centre, semi-axes, orientation), so a
+    pair whose two ellipses are exactly those of the last call has the last call's outcome,
+    kept by the ranks of the pair's ids. A pair that moved keeps its outcome while it moved
+    less than its clearance (`_carried`'s rule and bound, for all such pairs at once), else it
+    is tested exactly (`_tested`), and only while its two lie in different groups so far, as
+    in `touching_groups`.
+
+    The components of the touching pairs of obstacles that did not move are kept; while the
+    same obstacles (by index and id) move call after call and the others stay exactly where
+    they were, a call compares the obstacles with the last call's (the same objects stop it at
+    identity: `ObstacleTracks.extrapolated`), updates the moved ones' shapes and looks only at
+    the pairs with a moved obstacle, on top of the kept components. Otherwise it sweeps all
+    pairs, with the outcomes and clearances it kept, and keeps the components anew.
+
+    A call is a plain `touching_groups` one (with this object's pair cache and clearances)
+    when the ids repeat or an ellipse is not finite (they could not key the memory), and for
+    fewer than `numpy_from` obstacles: below some 80, numpy's cost per call (some tens of
+    calls of a few microseconds each) exceeds the Python sweep's (measured on the harbour
+    scene of scripts/bench_tracks.py).
+    """
+
+    def __init__(self, margin: float = 0.0, numpy_from: int = 80):
+        self.margin, self.numpy_from = margin, numpy_from
+        self._pairs: dict = {}                   # `touching_groups`' memory, for the plain calls
+        self._clearances: dict = {}
+        self._forget()
+
+    def _forget(self) -> None:
+        """Drop what the last call left. Pairs are keyed i * n + j, i < j the ranks of their
+        ids in the last call (n of them), in two parts: pairs of obstacles that did not move at
+        the last sweep of all pairs (kept since: those obstacles have not moved) and the others
+        (the last call's). Outcomes: a row (hit); clearances: the two shapes when tested
+        (north, east, a, b, orientation; lower id first), the outcome and the clearance (m)."""
+        self._obs: Optional[list[EllipseObstacle]] = None   # last call's obstacles
+        self._ids = np.empty(0)                  # their ids, ascending
+        self._by_id = np.empty(0, np.int64)      # ... the index of each in obs
+        self._rank = np.empty(0, np.int64)       # the rank of each index's id
+        self._shapes = np.empty((0, 5))          # their shapes, in obs order
+        self._moved: list[int] = []              # the indices that moved at the last sweep of all
+        self._still = (_PairTable(1), _PairTable(12))       # outcomes, clearances: pairs that stayed
+        self._moving = (_PairTable(1), _PairTable(12))      # ... and pairs with a moved obstacle
+        self._roots: list[int] = []              # each index's smallest member, pairs that stayed
+        self._groups: tuple[list[int], list[int], list[int]] = ([], [], [])   # the last answer: indices, starts, ends
+
+    def __call__(self, obs: list[EllipseObstacle]) -> list[list[int]]:
+        """Indices of `obs` grouped into connected components of the `overlaps` relation at
+        `margin`: `touching_groups(obs, margin)`, each group in increasing order, ordered by
+        their smallest index."""
+        n = len(obs)
+        if n < max(self.numpy_from, 2):
+            return self._plain(obs)
+        moved = self._moved_again(obs)
+        if moved is None:
+            return self._sweep_all(obs)
+        if not moved:
+            self._obs = obs
+            return self._last_answer()
+        return self._sweep_moved(obs, moved)
+
+    def _plain(self, obs: list[EllipseObstacle]) -> list[list[int]]:
+        """`touching_groups` with this object's pair cache and clearances; the memory of the
+        numpy calls is dropped (the next one sweeps all pairs)."""
+        if self._obs is not None:
+            self._forget()
+        return touching_groups(obs, self.margin, self._pairs, self._clearances)
+
+    def _moved_again(self, obs: list[EllipseObstacle]) -> Optional[list[int]]:
+        """The indices of `obs` whose shape differs from the last call's, if the ids are the
+        last call's in the same order and those indices are the ones that moved at the last
+        sweep of all pairs (or none moved); else None."""
+        last = self._obs
+        if last is None or len(last) != len(obs):
+            return None
+        moved = []
+        for k, (ob, was) in enumerate(zip(obs, last)):
+            if ob is not was:
+                if ob.id != was.id:
+                    return None
+                if ob[1:6] != was[1:6]:
+                    moved.append(k)
+        return moved if not moved or moved == self._moved else None
+
+    def _sweep_all(self, obs: list[EllipseObstacle]) -> list[list[int]]:
+        """Every near pair: outcomes and clearances from memory where they hold, tested
+        otherwise; the components of the pairs that stayed kept for the next calls."""
+        n = len(obs)
+        width = len(EllipseObstacle._fields)
+        table = np.fromiter(itertools.chain.from_iterable(obs), float, count=width * n).reshape(n, width)
+        ids = table[:, 0]
+        by_id = np.argsort(ids, kind="stable")
+        sorted_ids = ids[by_id]
+        if not (np.all(np.isfinite(table[:, :6])) and np.all(sorted_ids[1:] > sorted_ids[:-1])):
+            return self._plain(obs)
+        shapes = np.ascontiguousarray(table[:, 1:6])
+        rank = np.empty(n, np.int64)
+        rank[by_id] = np.arange(n)
+        i, j, lo, hi, pair = self._near_pairs(shapes, rank)
+        # the last call's memory of each pair: its outcome if both ellipses are as they were,
+        # its clearance if it had one
+        count = len(self._ids)
+        last = np.minimum(np.searchsorted(self._ids, ids), max(count - 1, 0))
+        present = self._ids[last] == ids if count else np.zeros(n, bool)
+        if count:
+            same = present & np.all(self._shapes[self._by_id][last] == shapes, axis=1)
+        else:
+            same = present
+        unmoved = same[i] & same[j]
+        old = last[lo] * count + last[hi]
+        outcomes = self._still[0].join(self._moving[0])
+        clearances = self._still[1].join(self._moving[1])
+        hit = np.zeros(len(i), bool)
+        at = np.where(unmoved, outcomes.find(old), -1)
+        known = at >= 0
+        hit[known] = outcomes.rows[at[known], 0] > 0.0
+        entry = np.where(present[i] & present[j], clearances.find(old), -1)
+        carried = self._carried(clearances, entry, shapes[lo], shapes[hi])
+        fresh = carried & ~known
+        hit[fresh] = clearances.rows[entry[fresh], 10] > 0.0
+        known |= carried
+        new_keys: list[int] = []
+        new_rows: list[tuple] = []
+        for x in np.flatnonzero(unmoved & ~known).tolist():      # unmoved pairs new to the memory
+            hit[x] = self._test(obs, int(i[x]), int(j[x]), int(lo[x]), int(pair[x]), new_keys, new_rows)
+            known[x] = True
+        touching = unmoved & hit
+        self._roots = _smallest_members(n, np.minimum(i[touching], j[touching]).tolist(),
+                                        np.maximum(i[touching], j[touching]).tolist())
+        parent = list(self._roots)
+        _join_and_test(self, obs, parent, i, j, lo, pair, ~unmoved, hit, known, new_keys, new_rows)
+        kept = clearances.take(entry[carried], pair[carried]).join(_PairTable.of(new_keys, new_rows, 12))
+        outcome = _PairTable.of(pair[known], hit[known, None].astype(float), 1)
+        stayed, kept_stayed = _both_of(outcome.keys, n, same[by_id]), _both_of(kept.keys, n, same[by_id])
+        self._still = (outcome.where(stayed), kept.where(kept_stayed))
+        self._moving = (outcome.where(~stayed), kept.where(~kept_stayed))
+        self._obs, self._ids, self._by_id, self._rank, self._shapes = obs, sorted_ids, by_id, rank, shapes
+        self._moved = np.flatnonzero(~same).tolist()
+        return self._answer(parent)
+
+    def _sweep_moved(self, obs: list[EllipseObstacle], moved: list[int]) -> list[list[int]]:
+        """The near pairs with a moved obstacle, on top of the kept components: the others'
+        ellipses and outcomes are the last call's."""
+        n = len(obs)
+        shapes = self._shapes.copy()
+        shapes[moved] = [obs[k][1:6] for k in moved]
+        if not np.all(np.isfinite(shapes[moved])):
+            return self._sweep_all(obs)
+        rank = self._rank
+        i, j, lo, hi, pair = self._near_pairs(shapes, rank)
+        mask = np.zeros(n, bool)
+        mask[moved] = True
+        sel = mask[i] | mask[j]
+        i, j, lo, hi, pair = i[sel], j[sel], lo[sel], hi[sel], pair[sel]
+        clearances = self._moving[1]
+        entry = clearances.find(pair)
+        carried = self._carried(clearances, entry, shapes[lo], shapes[hi])
+        hit = np.zeros(len(i), bool)
+        hit[carried] = clearances.rows[entry[carried], 10] > 0.0
+        known = carried.copy()
+        new_keys: list[int] = []
+        new_rows: list[tuple] = []
+        parent = list(self._roots)
+        _join_and_test(self, obs, parent, i, j, lo, pair, np.ones(len(i), bool), hit, known, new_keys, new_rows)
+        kept = clearances.take(entry[carried], pair[carried]).join(_PairTable.of(new_keys, new_rows, 12))
+        self._moving = (_PairTable.of(pair[known], hit[known, None].astype(float), 1), kept)
+        self._obs, self._shapes = obs, shapes
+        return self._answer(parent)
+
+    def _near_pairs(self, shapes: np.ndarray, rank: np.ndarray) -> tuple[np.ndarray, ...]:
+        """(i, j, lower, higher, key) of the pairs whose bounding circles meet by
+        `touching_groups`' test: i the later in the order by north - a, lower and higher the
+        pair by id, key its rank key. Swept on north over intervals padded far beyond rounding,
+        so that the circle test alone decides."""
+        n = len(shapes)
+        north, east, axis = shapes[:, 0], shapes[:, 1], shapes[:, 2]
+        reach = axis + self.margin
+        key = north - axis
+        order = np.argsort(key, kind="stable")
+        pad = 1e-12 * (float(np.max(np.abs(north))) + float(np.max(reach))) + 1e-300
+        low = (key - self.margin)[order]
+        end = np.searchsorted(low, (north + reach)[order] + pad, side="right")
+        count = np.maximum(end - np.arange(1, n + 1), 0)
+        first = np.repeat(np.arange(n), count)
+        second = first + 1 + np.arange(len(first)) - np.repeat(np.cumsum(count) - count, count)
+        i, j = order[second], order[first]
+        dn, de, r = north[i] - north[j], east[i] - east[j], reach[i] + reach[j]
+        near = dn * dn + de * de <= r * r
+        i, j = i[near], j[near]
+        lower = rank[i] < rank[j]
+        lo, hi = np.where(lower, i, j), np.where(lower, j, i)
+        return i, j, lo, hi, rank[lo] * n + rank[hi]
+
+    def _carried(self, clearances: "_PairTable", entry: np.ndarray, lower: np.ndarray,
+                 higher: np.ndarray) -> np.ndarray:
+        """Which pairs keep the outcome of their clearance `entry` (-1: none): `_carried`'s rule,
+        on the pairs' shapes now (lower id first, rows of north, east, a, b, orientation)."""
+        ok = entry >= 0
+        if not ok.any():
+            return ok
+        then = clearances.rows[entry[ok]]
+        lower, higher = lower[ok], higher[ok]
+        margin = self.margin
+        axes = np.hstack([lower[:, 2:4], higher[:, 2:4]])
+        amax, amin = axes.max(axis=1) + margin, axes.min(axis=1) + margin
+        moved = _moved_by_rows(then[:, :5], lower, margin) + _moved_by_rows(then[:, 5:10], higher, margin)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            holds = (amin > 0.0) & (moved < then[:, 11] - _ALLOW * amax * (1.0 + amax / amin))
+        ok[ok] = holds
+        return ok
+
+    def _test(self, obs: list[EllipseObstacle], i: int, j: int, lower: int, key: int,
+              keys: list[int], rows: list[tuple]) -> bool:
+        """`overlaps(obs[i], obs[j], margin)`, its clearance (if any) noted under `key`."""
+        oi, oj = obs[i], obs[j]
+        hit, clearance = _outcome(oi, oj, self.margin)
+        if clearance > 0.0:
+            first, second = (oi, oj) if lower == i else (oj, oi)
+            keys.append(key)
+            rows.append((*first[1:6], *second[1:6], float(hit), clearance))
+        return hit
+
+    def _answer(self, parent: list[int]) -> list[list[int]]:
+        """The groups of the forest `parent` (each root its set's smallest index), kept."""
+        n = len(parent)
+        roots = np.array(parent)
+        while True:                                                # every index to its root
+            up = roots[roots]
+            if np.array_equal(up, roots):
+                break
+            roots = up
+        members = np.argsort(roots, kind="stable")
+        cuts = (np.flatnonzero(np.diff(roots[members])) + 1).tolist()
+        self._groups = (members.tolist(), [0] + cuts, cuts + [n])
+        return self._last_answer()
+
+    def _last_answer(self) -> list[list[int]]:
+        """The last answer, as new lists."""
+        flat, starts, ends = self._groups
+        return [flat[s:e] for s, e in zip(starts, ends)]
+
+
+def _join_and_test(groups: TouchingGroups, obs: list[EllipseObstacle], parent: list[int], i: np.ndarray,
+                   j: np.ndarray, lo: np.ndarray, pair: np.ndarray, moving: np.ndarray, hit: np.ndarray,
+                   known: np.ndarray, keys: list[int], rows: list[tuple]) -> None:
+    """Join in `parent` (roots: smallest index) the `moving` pairs known to touch, then test
+    those without an outcome whose two lie in different groups so far (`touching_groups`' rule)."""
+    join = moving & hit
+    for a, b in zip(i[join].tolist(), j[join].tolist()):
+        a, b = _root(parent, a), _root(parent, b)
+        if a != b:
+            parent[max(a, b)] = min(a, b)
+    xs = np.flatnonzero(moving & ~known)
+    for x, ix, jx, lx, key in zip(xs.tolist(), i[xs].tolist(), j[xs].tolist(), lo[xs].tolist(), pair[xs].tolist()):
+        a, b = _root(parent, ix), _root(parent, jx)
+        if a == b:
+            continue
+        known[x] = True
+        if groups._test(obs, ix, jx, lx, key, keys, rows):
+            hit[x] = True
+            parent[max(a, b)] = min(a, b)
+
+
+def _both_of(keys: np.ndarray, n: int, flag: np.ndarray) -> np.ndarray:
+    """For pair keys i * n + j (ranks): whether `flag` (by rank) holds for both."""
+    return flag[keys // n] & flag[keys % n]
+
+
+class _PairTable:
+    """Rows of values keyed by pair (an int64 key each), keys ascending."""
+
+    def __init__(self, width: int, keys: Optional[np.ndarray] = None, rows: Optional[np.ndarray] = None):
+        self.keys = np.empty(0, np.int64) if keys is None else keys
+        self.rows = np.empty((0, width)) if rows is None else rows
+
+    @staticmethod
+    def of(keys, rows, width: int) -> "_PairTable":
+        """A table of these keys and rows (any order; keys distinct)."""
+        keys = np.asarray(keys, np.int64)
+        rows = np.asarray(rows, float).reshape(len(keys), width)
+        order = np.argsort(keys, kind="stable")
+        return _PairTable(width, keys[order], rows[order])
+
+    def find(self, wanted: np.ndarray) -> np.ndarray:
+        """The row of each wanted key, -1 where there is none."""
+        if not len(self.keys):
+            return np.full(len(wanted), -1)
+        at = np.minimum(np.searchsorted(self.keys, wanted), len(self.keys) - 1)
+        return np.where(self.keys[at] == wanted, at, -1)
+
+    def take(self, rows: np.ndarray, keys: np.ndarray) -> "_PairTable":
+        """These rows under new keys."""
+        return _PairTable.of(keys, self.rows[rows], self.rows.shape[1])
+
+    def where(self, mask: np.ndarray) -> "_PairTable":
+        return _PairTable(self.rows.shape[1], self.keys[mask], self.rows[mask])
+
+    def join(self, other: "_PairTable") -> "_PairTable":
+        """Both tables' rows (keys distinct between them; else `find` gives this one's)."""
+        if not len(other.keys):
+            return self
+        if not len(self.keys):
+            return other
+        return _PairTable.of(np.concatenate([self.keys, other.keys]), np.vstack([self.rows, other.rows]),
+                             self.rows.shape[1])
+
+
+def _moved_by_rows(old: np.ndarray, new: np.ndarray, margin: float) -> np.ndarray:
+    """`_moved_by` for rows of (north, east, a, b, orientation)."""
+    return (np.hypot(new[:, 0] - old[:, 0], new[:, 1] - old[:, 1])
+            + np.abs(new[:, 4] - old[:, 4]) * (np.maximum(old[:, 2], old[:, 3]) + margin)
+            + np.maximum(np.abs(new[:, 2] - old[:, 2]), np.abs(new[:, 3] - old[:, 3])))
+
+
+def _root(parent: list[int], i: int) -> int:
+    """The root of i in the forest `parent` (path halving)."""
+    while parent[i] != i:
+        parent[i] = parent[parent[i]]
+        i = parent[i]
+    return i
+
+
+def _smallest_members(n: int, first: list[int], second: list[int]) -> list[int]:
+    """For each of 0..n-1 the smallest index of its component under the edges (first, second)."""
+    parent = list(range(n))
+    for i, j in zip(first, second):
+        a, b = _root(parent, i), _root(parent, j)
+        if a != b:
+            parent[max(a, b)] = min(a, b)
+    return [_root(parent, i) for i in range(n)]
+
+
 # --- outcomes carried across calls -----------------------------------------------------------
 #: Relative allowance of a carried outcome: some 1000 times the 1e-9 tolerance of `overlaps`
 #: and the rounding of `_frame_distance` (its distance root is exact to ~1e-9 of the image's
@@ -486,15 +899,21 @@ def _carried(oi: EllipseObstacle, oj: EllipseObstacle, margin: float, carried: d
 
 def _tested(oi: EllipseObstacle, oj: EllipseObstacle, margin: float, kept: dict) -> bool:
     """`overlaps(oi, oj, margin)`, its clearance (`_carried`) noted in `kept`."""
+    hit, clearance = _outcome(oi, oj, margin)
+    if clearance > 0.0:
+        now = (oi, oj) if oi.id <= oj.id else (oj, oi)
+        kept[(now[0].id, now[1].id)] = _Clearance(now[0], now[1], margin, hit, clearance)
+    return hit
+
+
+def _outcome(oi: EllipseObstacle, oj: EllipseObstacle, margin: float) -> tuple[bool, float]:
+    """(`overlaps(oi, oj, margin)`, the clearance of that outcome (`_carried`); <= 0: none)."""
     dist = _frame_distance(oi.inflated(margin), oj.inflated(margin))
     hit = dist <= _TOUCH
     amax, amin = _axis_range(oi, oj, margin)
-    if amin > 0.0:
-        clearance = (abs(1.0 - max(dist, 0.0)) - _ALLOW * (1.0 + abs(dist) + amax / amin)) * amin
-        if clearance > 0.0:
-            now = (oi, oj) if oi.id <= oj.id else (oj, oi)
-            kept[(now[0].id, now[1].id)] = _Clearance(now[0], now[1], margin, hit, clearance)
-    return hit
+    if not amin > 0.0:
+        return hit, 0.0
+    return hit, (abs(1.0 - max(dist, 0.0)) - _ALLOW * (1.0 + abs(dist) + amax / amin)) * amin
 
 
 def _axis_range(e1: EllipseObstacle, e2: EllipseObstacle, margin: float) -> tuple[float, float]:
