@@ -205,35 +205,39 @@ def test_touching_groups_kept_across_calls_are_the_brute_force_groups_on_moving_
                 obs = obs[1:]
 
 
-def test_touching_groups_kept_across_calls_answer_a_moved_obstacle_afresh():
-    """The memory is keyed by the ellipses as they were: a row left where it was keeps its
-    group from memory (no test runs), the same answer as a fresh call; a member moved away
-    splits it, moved back joins it again, and each answer is a fresh call's."""
+@pytest.fixture
+def exact_tests(monkeypatch) -> list:
+    """The pairs given an exact distance test (`enclosing._frame_distance`) from now on."""
     import usv_companion.core.enclosing as enclosing
-    from usv_companion.core.enclosing import TouchingGroups, touching_groups
-    row = [EllipseObstacle(i + 1, 0.0, 1.9 * i, 1.0, 1.0, 0.0) for i in range(4)]    # 0.1 m overlaps
-    boat = EllipseObstacle(9, 10.0, 0.0, 1.0, 0.5, 0.0)
-    groups = TouchingGroups(0.0, numpy_from=0)
-    assert groups(row + [boat]) == [[0, 1, 2, 3], [4]]
-    tests = []
+    tests: list = []
     real = enclosing._frame_distance
 
     def counted(e1, e2):
         tests.append((e1.id, e2.id))
         return real(e1, e2)
-    enclosing._frame_distance = counted
-    try:
-        for _ in range(3):                                      # the row stays, the boat passes far off
-            boat = boat._replace(east=boat.east + 0.5)
-            assert groups(row + [boat]) == [[0, 1, 2, 3], [4]]
-        assert tests == []                                      # all from memory
-        away = row[:2] + [row[2]._replace(east=row[2].east + 0.5)] + row[3:]
-        assert groups(away + [boat]) == [[0, 1], [2, 3], [4]]
-        assert {2, 3} & {i for pair in tests for i in pair}     # the moved member's pairs were tested
-        assert touching_groups(away + [boat]) == [[0, 1], [2, 3], [4]]
-        assert groups(row + [boat]) == [[0, 1, 2, 3], [4]]      # back where it was: joined again
-    finally:
-        enclosing._frame_distance = real
+    monkeypatch.setattr(enclosing, "_frame_distance", counted)
+    return tests
+
+
+def test_touching_groups_kept_across_calls_answer_a_moved_obstacle_afresh(exact_tests):
+    """The memory is keyed by the ellipses as they were: a row left where it was keeps its
+    group from memory (no test runs), the same answer as a fresh call; a member moved away
+    splits it, moved back joins it again, and each answer is a fresh call's."""
+    from usv_companion.core.enclosing import TouchingGroups, touching_groups
+    row = [EllipseObstacle(i + 1, 0.0, 1.9 * i, 1.0, 1.0, 0.0) for i in range(4)]    # 0.1 m overlaps
+    boat = EllipseObstacle(9, 10.0, 0.0, 1.0, 0.5, 0.0)
+    groups = TouchingGroups(0.0, numpy_from=0)
+    assert groups(row + [boat]) == [[0, 1, 2, 3], [4]]
+    exact_tests.clear()
+    for _ in range(3):                                          # the row stays, the boat passes far off
+        boat = boat._replace(east=boat.east + 0.5)
+        assert groups(row + [boat]) == [[0, 1, 2, 3], [4]]
+    assert exact_tests == []                                    # all from memory
+    away = row[:2] + [row[2]._replace(east=row[2].east + 0.5)] + row[3:]
+    assert groups(away + [boat]) == [[0, 1], [2, 3], [4]]
+    assert {2, 3} & {i for pair in exact_tests for i in pair}   # the moved member's pairs were tested
+    assert touching_groups(away + [boat]) == [[0, 1], [2, 3], [4]]
+    assert groups(row + [boat]) == [[0, 1, 2, 3], [4]]          # back where it was: joined again
 
 
 def test_touching_groups_kept_across_calls_fall_back_on_repeated_or_non_finite_ids():
@@ -254,13 +258,12 @@ def test_touching_groups_kept_across_calls_fall_back_on_repeated_or_non_finite_i
     assert groups([]) == [] and groups(chain[:1]) == [[0]]
 
 
-def test_touching_groups_kept_across_calls_when_a_vessel_stops_against_a_moored_one():
+def test_touching_groups_kept_across_calls_when_a_vessel_stops_against_a_moored_one(exact_tests):
     """A vessel closes on a moored boat call after call (its pair tested or carried each call,
     the moored one's other pairs from memory) and stops just touching it (tangent: no
     clearance to carry) while another vessel keeps moving far off: the stop is answered from
     the outcome at the vessel's last position (no exact test), and it is that fresh outcome,
     not the one of the pair before the vessel moved."""
-    import usv_companion.core.enclosing as enclosing
     from usv_companion.core.enclosing import TouchingGroups, touching_groups
     moored = EllipseObstacle(1, 0.0, 0.0, 1.0, 1.0, 0.0)
     far = EllipseObstacle(3, 50.0, 0.0, 1.0, 0.5, 0.0)
@@ -272,16 +275,7 @@ def test_touching_groups_kept_across_calls_when_a_vessel_stops_against_a_moored_
         assert groups(obs) == touching_groups(obs)
     assert vessel.east == 2.0
     assert touching_groups([moored, vessel, far]) == [[0, 1], [2]]
-    tests = []
-    real = enclosing._frame_distance
-
-    def counted(e1, e2):
-        tests.append((e1.id, e2.id))
-        return real(e1, e2)
-    enclosing._frame_distance = counted
-    try:
-        far = far._replace(north=far.north + 0.3)               # the vessel stopped
-        assert groups([moored, vessel, far]) == [[0, 1], [2]]
-        assert tests == []
-    finally:
-        enclosing._frame_distance = real
+    exact_tests.clear()
+    far = far._replace(north=far.north + 0.3)                   # the vessel stopped
+    assert groups([moored, vessel, far]) == [[0, 1], [2]]
+    assert exact_tests == []

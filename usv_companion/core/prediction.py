@@ -37,6 +37,13 @@ def is_moving(ob: EllipseObstacle) -> bool:
     return math.hypot(ob.vn, ob.ve) > STILL_SPEED or abs(ob.turn_rate) > STILL_SPIN
 
 
+def may_come_within(ob: EllipseObstacle, north: float, east: float, reach: float, horizon_s: float) -> bool:
+    """Whether `ob` may come nearer than `reach` to (north, east) within `horizon_s`: its
+    bounding circle (centre, max(a, b)) grown by its own travel at its speed over the horizon."""
+    travel = math.hypot(ob.vn, ob.ve) * horizon_s
+    return math.hypot(ob.north - north, ob.east - east) - max(ob.a, ob.b) - travel < reach
+
+
 def blocking_entry(ob: EllipseObstacle, north: float, east: float, tn: float, te: float,
                    speed: float, horizon_s: float, shrink: float = 1.0, cs=None, moving=None
                    ) -> Optional[tuple[float, float, float]]:

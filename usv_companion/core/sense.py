@@ -24,7 +24,7 @@ import math
 from typing import Container, Sequence
 
 from .fields import LimitCycleField
-from .prediction import blocking_entry
+from .prediction import blocking_entry, may_come_within
 from .ramps import QuinticRamp
 from .types import EllipseObstacle, TargetState
 
@@ -75,14 +75,7 @@ def others_in_reach(ob: EllipseObstacle, hull: Sequence[EllipseObstacle], member
     """The obstacles of `hull` other than `members` that a run of `horizon_s` at `cap` from
     (north, east) could come near, each allowed its own travel over the horizon."""
     reach = cap * horizon_s
-    out = []
-    for o in hull:
-        if o.id in members:
-            continue
-        travel = math.hypot(o.vn, o.ve) * horizon_s
-        if math.hypot(o.north - north, o.east - east) - max(o.a, o.b) - travel < reach:
-            out.append(o)
-    return out
+    return [o for o in hull if o.id not in members and may_come_within(o, north, east, reach, horizon_s)]
 
 
 def clearer_sense(ob: EllipseObstacle, sigma: int, rates: tuple[float, float], gain_per_rate: float,

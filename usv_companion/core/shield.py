@@ -29,6 +29,7 @@ from typing import Optional, Sequence
 
 from .model import ModelParams
 from .obstacles import ObstacleSet
+from .prediction import may_come_within
 from .types import EllipseObstacle
 
 #: an escape must beat the planner's command by this much (m) to be sent
@@ -89,8 +90,7 @@ class CollisionShield:
         pool = obstacles.moving if isinstance(obstacles, ObstacleSet) else obstacles
         moving, near = [], []
         for ob in pool:
-            travel = math.hypot(ob.vn, ob.ve) * self.escape_s
-            if math.hypot(ob.north - n, ob.east - e) - max(ob.a, ob.b) - travel < reach:
+            if may_come_within(ob, n, e, reach, self.escape_s):
                 near.append(ob)
                 if ob.vn or ob.ve or ob.turn_rate:
                     moving.append(ob)
